@@ -1,0 +1,78 @@
+"""vgc_core: the science of variable-gain control of a rod-driven continuum robot.
+
+Responsible for the model (geometry, kinematics, sensitivity, dynamics), the plant
+models and integrators of the simulator, the PID and VG servo laws, desired paths and
+their planning, the fluctuation index, and the one control loop that runs every trial
+on any backend. It knows nothing of the web, the command line or serial ports: the
+server and the ``vgc`` command compose it.
+
+Conventions: SI units (m, rad, s, V, N); configurations psi = [alpha1, beta1, alpha2,
+beta2]; the argument order is (geometry, psi, ...) throughout.
+"""
+
+from . import defaults
+from .backends import Backend, SampleBlock, Simulator
+from .backends.base import Sample
+from .controllers import Controller, PIDGains, ServoSettings, VGGains, vg_gains
+from .dynamics import (
+    ArmDynamics,
+    dynamics_terms,
+    mechanical_energy,
+    static_equilibrium,
+    static_rod_forces,
+)
+from .errors import BackendFault, InvalidParameter, UnreachablePath, VgcError
+from .fluctuation import FluctuationMeter, fluctuation_index, sample_stride
+from .geometry import Geometry
+from .kinematics import (
+    arm_frames,
+    min_norm_inverse,
+    rod_jacobian,
+    rod_jacobian_batch,
+    rod_lengths,
+    rod_lengths_batch,
+    rod_polylines,
+    rod_velocity,
+    tip_jacobian,
+    tip_jacobian_batch,
+    tip_position,
+    tip_position_batch,
+)
+from .loop import ControlLoop, TrialResult
+from .paths import (
+    CirclePath,
+    LinePath,
+    SpiralPath,
+    StepPath,
+    WaypointPath,
+    default_path,
+    load_waypoints_csv,
+    parse_waypoints_csv,
+)
+from .planning import Limits, TrialPlan, plan_trial
+from .plants import DirectDrive
+from .sensitivity import (
+    Sensitivity,
+    WorkspaceMap,
+    sensitivity_norm_batch,
+    velocity_sensitivity,
+    workspace_map,
+)
+from .trial import run_trial
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ArmDynamics", "Backend", "BackendFault", "CirclePath", "ControlLoop", "Controller",
+    "DirectDrive", "FluctuationMeter", "Geometry", "InvalidParameter", "Limits", "LinePath",
+    "PIDGains", "Sample", "SampleBlock", "Sensitivity", "ServoSettings", "Simulator",
+    "SpiralPath", "StepPath", "TrialPlan", "TrialResult", "UnreachablePath", "VGGains",
+    "VgcError", "WaypointPath", "WorkspaceMap", "arm_frames", "default_path", "defaults",
+    "dynamics_terms", "fluctuation_index", "load_waypoints_csv", "mechanical_energy",
+    "min_norm_inverse", "parse_waypoints_csv", "plan_trial", "rod_jacobian",
+    "rod_jacobian_batch", "rod_lengths", "rod_lengths_batch", "rod_polylines", "rod_velocity",
+    "run_trial", "sample_stride", "sensitivity_norm_batch", "static_equilibrium",
+    "static_rod_forces", "tip_jacobian", "tip_jacobian_batch", "tip_position",
+    "tip_position_batch", "velocity_sensitivity", "vg_gains", "workspace_map",
+    "__version__",
+]

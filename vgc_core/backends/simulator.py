@@ -1,0 +1,234 @@
+"""The simulated robot: the arm's dynamics, a plant model and an integrator, in-process.
+
+A block of control steps runs in one compiled call (``_closed_loop``): measure the
+state, run the servo law, integrate the plant over one control period with the
+voltages held (zero-order hold, as a digital servo drives its motors). The servo law
+is ``controllers._control_law`` - the same code a hardware backend calls - so there
+is one implementation of the physics and one of the control law.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from ..controllers import C_KI, Controller, ServoState, _control_law
+from ..dynamics import ArmDynamics, TermsWork, _terms, static_rod_forces
+from ..errors import InvalidParameter
+from ..fluctuation import _window_s
+from ..geometry import Geometry
+from ..integrators import INTEGRATORS, StepWork, _advance
+from ..planning import TrialPlan
+from ..plants import P_FORCE_PER_VOLT, DirectDrive, Plant
+from .base import SampleBlock
+
+__all__ = ["Simulator", "batch_scores"]
+
+
+@njit(cache=True)
+def _closed_loop(state, c, integral, prev_error, flags, g, d, p, method, substeps, dt,
+                 rods_des, tip_des, direction, k0, n, terms, forces, buf, mat,
+                 out_x, out_rods, out_u, out_cfg, out_lam, out_lnorm, out_kp, out_kd):  # fmt: skip
+    """Run control steps k0 .. k0 + n - 1 of a plan from ``state`` (in place)."""
+    u = np.zeros(6)
+    lam = np.zeros(3)
+    err_buf = np.zeros(16)
+    rod_len, rod_jac, tip, tip_jac = terms[2], terms[3], terms[4], terms[5]
+    for i in range(n):
+        k = k0 + i
+        _terms(state[0:4], state[4:8], g, d, *terms)
+        lam_norm, kp, kd = _control_law(
+            c, dt, rod_len, tip, rod_jac, tip_jac, rods_des[k], tip_des[k], direction[k],
+            integral, prev_error, flags, u, lam, err_buf,
+        )  # fmt: skip
+        for a in range(3):
+            out_x[i, a] = tip[a]
+            out_lam[i, a] = lam[a]
+        for j in range(6):
+            out_rods[i, j] = rod_len[j]
+            out_u[i, j] = u[j]
+        for a in range(4):
+            out_cfg[i, a] = state[a]
+        out_lnorm[i] = lam_norm
+        out_kp[i] = kp
+        out_kd[i] = kd
+        _advance(state, u, g, d, p, dt, substeps, method, terms, forces, buf, mat, True)
+
+
+@njit(cache=True, parallel=True)
+def _batch(state0, cs, preload, g, d, p, method, substeps, dt, rods_des, tip_des, direction,
+           stride, window, n_frames_plus, scores):  # fmt: skip
+    """Run one whole trial per controller row of ``cs`` and score it.
+
+    scores[b] = (mean S, RMS tracking error, max tracking error, final-state finite).
+    """
+    steps = rods_des.shape[0]
+    for b in prange(cs.shape[0]):
+        frames = n_frames_plus
+        terms = (
+            np.zeros((4, 4)), np.zeros(4), np.zeros(6), np.zeros((6, 4)), np.zeros(3),
+            np.zeros((3, 4)), np.zeros((frames, 3, 3)), np.zeros((frames + 1, 3)),
+            np.zeros((frames + 1, 3, 4)), np.zeros((frames + 1, 3)),
+            np.zeros((frames, 4, 3, 3)), np.zeros((frames, 3, 3)), np.zeros((frames, 3, 3)),
+            np.zeros((2, 6, 3, 3)),
+        )  # fmt: skip
+        forces = np.zeros(6)
+        buf = np.zeros((12, 4))
+        mat = np.zeros((3, 4, 4))
+        state = state0.copy()
+        integral = preload.copy()
+        prev_error = np.zeros(6)
+        flags = np.zeros(1)
+        u = np.zeros(6)
+        lam = np.zeros(3)
+        err_buf = np.zeros(16)
+        ring = np.zeros((window, 3))
+        samples = 0
+        s_sum = 0.0
+        s_count = 0
+        e2_sum = 0.0
+        e_max = 0.0
+        c = cs[b]
+        for k in range(steps):
+            _terms(state[0:4], state[4:8], g, d, *terms)
+            tip = terms[4]
+            e2 = 0.0
+            for a in range(3):
+                ea = tip[a] - tip_des[k, a]
+                e2 += ea * ea
+            e2_sum += e2
+            e_max = max(e_max, np.sqrt(e2))
+            if k % stride == 0:
+                for a in range(3):
+                    ring[samples % window, a] = tip[a] - tip_des[k, a]
+                samples += 1
+                s = _window_s(ring, samples, window)
+                if samples >= window:
+                    s_sum += s
+                    s_count += 1
+            _control_law(c, dt, terms[2], tip, terms[3], terms[5], rods_des[k], tip_des[k],
+                         direction[k], integral, prev_error, flags, u, lam, err_buf)  # fmt: skip
+            _advance(state, u, g, d, p, dt, substeps, method, terms, forces, buf, mat, True)
+        scores[b, 0] = s_sum / s_count if s_count > 0 else np.nan
+        scores[b, 1] = np.sqrt(e2_sum / steps)
+        scores[b, 2] = e_max
+        finite = 1.0
+        for a in range(8):
+            if not np.isfinite(state[a]):
+                finite = 0.0
+        scores[b, 3] = finite
+
+
+class Simulator:
+    """The default backend: the lumped-mass arm driven through a plant model."""
+
+    name = "sim"
+
+    def __init__(
+        self,
+        geometry: Geometry | None = None,
+        dynamics: ArmDynamics | None = None,
+        plant: Plant | None = None,
+        integrator: str = "ros2",
+        substeps: int = 1,
+    ) -> None:
+        if integrator not in INTEGRATORS:
+            raise InvalidParameter("integrator", integrator, " or ".join(INTEGRATORS))
+        if not isinstance(substeps, int) or not 1 <= substeps <= 10000:
+            raise InvalidParameter("substeps", substeps, "an integer from 1 to 10000")
+        self.geometry = geometry or Geometry()
+        self.dynamics = dynamics or ArmDynamics()
+        self.plant = plant or DirectDrive()
+        self.integrator = integrator
+        self.substeps = substeps
+        self._g = self.geometry.packed()
+        self._d = self.dynamics.packed()
+        self._p = self.plant.packed()
+        self._method = INTEGRATORS[integrator]
+        self._terms = TermsWork(self.geometry.platforms_per_module)
+        self._step = StepWork(self._terms.args())
+        self.state = np.zeros(8)
+        """[psi (rad, 4), psi_dot (rad/s, 4)] of the simulated arm."""
+        self._zeroed = False
+
+    # -- Backend interface -------------------------------------------------------
+    def prepare(self, plan: TrialPlan) -> np.ndarray:
+        self.reset(plan.start_config)
+        return self.holding_voltages(plan.start_config)
+
+    def run_block(
+        self, controller: Controller, servo: ServoState, plan: TrialPlan, out: SampleBlock
+    ) -> None:
+        k0, n = out.first, len(out)
+        w = self._step
+        _closed_loop(
+            self.state, controller.packed(), servo.integral, servo.prev_error, servo.flags,
+            self._g, self._d, self._p, self._method, self.substeps, plan.dt,
+            plan.rods_desired, plan.x_desired, plan.direction, k0, n, w.terms, w.forces,
+            w.buf, w.mat, out.x_actual, out.rods_actual, out.voltage, out.config,
+            out.lambda_vec, out.lambda_norm, out.kp, out.kd,
+        )  # fmt: skip
+        out.t[:] = plan.t[k0 : k0 + n]
+        out.x_desired[:] = plan.x_desired[k0 : k0 + n]
+        out.rods_desired[:] = plan.rods_desired[k0 : k0 + n]
+        out.ki[:] = controller.packed()[C_KI]
+
+    def zero_outputs(self) -> None:
+        self._zeroed = True
+
+    def describe(self) -> dict[str, object]:
+        return {
+            "backend": self.name,
+            "geometry": self.geometry.to_dict(),
+            "dynamics": self.dynamics.to_dict(),
+            "plant": self.plant.to_dict(),
+            "integrator": self.integrator,
+            "substeps": self.substeps,
+        }
+
+    # -- simulator-only tools ----------------------------------------------------
+    def reset(self, config: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        """Put the arm at ``config`` (rad), at rest unless ``velocity`` is given."""
+        self.state[:4] = np.asarray(config, dtype=float)
+        self.state[4:] = 0.0 if velocity is None else np.asarray(velocity, dtype=float)
+        self._zeroed = False
+
+    def holding_voltages(self, config: np.ndarray) -> np.ndarray:
+        """Voltages whose rod forces hold ``config`` still (minimum-norm forces)."""
+        forces = static_rod_forces(self.geometry, self.dynamics, config)
+        return forces / self._p[P_FORCE_PER_VOLT]
+
+    def advance(self, voltages: np.ndarray, dt: float) -> None:
+        """Integrate the plant for ``dt`` seconds with ``voltages`` held (open loop)."""
+        w = self._step
+        _advance(self.state, np.asarray(voltages, dtype=float), self._g, self._d, self._p, dt,
+                 self.substeps, self._method, w.terms, w.forces, w.buf, w.mat, False)  # fmt: skip
+
+
+def batch_scores(
+    simulator: Simulator,
+    controllers: list[Controller],
+    plan: TrialPlan,
+    stride: int,
+    window: int = 5,
+) -> np.ndarray:
+    """Run the same plan once per controller, in parallel, and score each run.
+
+    Returns an (N, 4) array: mean S (m^2), RMS and max tracking error (m), and 1.0
+    where the run stayed finite (0.0 where it diverged). All controllers must share
+    the servo settings' preload choice; the start and preload are the plan's.
+    """
+    if not controllers:
+        raise InvalidParameter("controllers", controllers, "at least one controller")
+    cs = np.stack([c.packed() for c in controllers])
+    preload = simulator.holding_voltages(plan.start_config)
+    if not controllers[0].settings.preload_integral:
+        preload = np.zeros(6)
+    state0 = np.zeros(8)
+    state0[:4] = plan.start_config
+    scores = np.zeros((len(controllers), 4))
+    n = simulator.geometry.platforms_per_module
+    _batch(state0, cs, preload, simulator._g, simulator._d, simulator._p, simulator._method,
+           simulator.substeps, plan.dt, plan.rods_desired, plan.x_desired, plan.direction,
+           stride, window, 2 * n + 1, scores)  # fmt: skip
+    return scores

@@ -1,0 +1,54 @@
+"""Domain errors of the core. The server maps each class to a stable HTTP error body.
+
+Every message names the bad value and says what is allowed, so a user reading it in a
+terminal or a browser knows what to change.
+"""
+
+from __future__ import annotations
+
+__all__ = ["VgcError", "InvalidParameter", "UnreachablePath", "BackendFault"]
+
+
+class VgcError(Exception):
+    """Base class of every error raised on purpose by vgc_core."""
+
+    code = "vgc_error"
+
+
+class InvalidParameter(VgcError, ValueError):
+    """A parameter is outside its allowed range or of the wrong kind."""
+
+    code = "invalid_parameter"
+
+    def __init__(self, name: str, value: object, allowed: str) -> None:
+        self.name = name
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"{name} = {value!r} is not allowed: expected {allowed}.")
+
+
+class UnreachablePath(VgcError, ValueError):
+    """A desired path cannot be followed; raised before anything moves.
+
+    ``index`` and ``time_s`` locate the first bad sample of the path, ``point_m`` is
+    the desired tip position there, and ``reason`` says why it is refused.
+    """
+
+    code = "unreachable_path"
+
+    def __init__(self, index: int, time_s: float, point_m: tuple[float, float, float], reason: str):
+        self.index = index
+        self.time_s = time_s
+        self.point_m = point_m
+        self.reason = reason
+        x, y, z = point_m
+        super().__init__(
+            f"path refused at sample {index} (t = {time_s:.3f} s, point "
+            f"[{x:.4f}, {y:.4f}, {z:.4f}] m): {reason}"
+        )
+
+
+class BackendFault(VgcError, RuntimeError):
+    """The robot backend failed during a trial; the outputs were zeroed."""
+
+    code = "backend_fault"
