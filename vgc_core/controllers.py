@@ -130,7 +130,9 @@ class ServoSettings:
         if not isinstance(self.voltage_limit_v, (int, float)) or not (
             math.isfinite(self.voltage_limit_v) and 0 < self.voltage_limit_v <= 1000
         ):
-            raise InvalidParameter("voltage_limit_v", self.voltage_limit_v, "a number in (0, 1000] V")
+            raise InvalidParameter(
+                "voltage_limit_v", self.voltage_limit_v, "a number in (0, 1000] V"
+            )
         if self.error_source not in ERROR_SOURCES:
             raise InvalidParameter("error_source", self.error_source, " or ".join(ERROR_SOURCES))
 

@@ -99,7 +99,7 @@ class ChainWork:
         self.dR = np.zeros((frames, 4, 3, 3))
         self.Rd = np.zeros((frames, 3, 3))
         self.Rdd = np.zeros((frames, 3, 3))
-        self.q = np.zeros((2, 6, 3, 3))
+        self.q = np.zeros((2, 8, 3, 3))
 
 
 @njit(cache=True)
@@ -127,8 +127,8 @@ def _chain(psi, dpsi, g, with_bias, R, P, dP, aP, dR, Rd, Rdd, q):
         aP[0, i] = 0.0
         for c in range(4):
             dP[0, i, c] = 0.0
-    qd = np.empty((3, 3))
-    qdd = np.empty((3, 3))
+    qd = q[0, 6]  # scratch slots of q
+    qdd = q[0, 7]
     for k in range(1, frames + 1):
         mod = 0 if k <= n else 1
         h = g[_g.G_H1] if mod == 0 else g[_g.G_H2]
@@ -139,10 +139,15 @@ def _chain(psi, dpsi, g, with_bias, R, P, dP, aP, dR, Rd, Rdd, q):
             P[k, i] = P[k - 1, i] + h * R[k - 1, i, 2]
             for c in range(4):
                 dP[k, i, c] = dP[k - 1, i, c] + h * dR[k - 1, c, i, 2]
-        # rotation of disk k and its derivatives
+        # rotation of disk k and its derivatives (module 1's disks do not depend on
+        # module 2's angles: those columns stay zero)
         mm3(R[k - 1], qm[0], R[k])
-        for c in range(4):
+        for c in range(2 * mod + 2):
             mm3(dR[k - 1, c], qm[0], dR[k, c])
+        for c in range(2 * mod + 2, 4):
+            for i in range(3):
+                for j in range(3):
+                    dR[k, c, i, j] = 0.0
         mm3_add(R[k - 1], qm[1], 1.0, dR[k, ca])
         mm3_add(R[k - 1], qm[2], 1.0, dR[k, ca + 1])
         if with_bias:
@@ -270,7 +275,7 @@ def _tip_batch(psis, g, tips, jxs):
         dR = np.zeros((frames, 4, 3, 3))
         Rd = np.zeros((frames, 3, 3))
         Rdd = np.zeros((frames, 3, 3))
-        q = np.zeros((2, 6, 3, 3))
+        q = np.zeros((2, 8, 3, 3))
         _fk_point(psis[b], g, tips[b], jxs[b], P, dP, aP, R, dR, Rd, Rdd, q)
 
 
@@ -352,9 +357,7 @@ def rod_jacobian(geometry: Geometry, psi: object) -> np.ndarray:
 def arm_frames(geometry: Geometry, psi: object) -> ArmFrames:
     """Positions and rotations of every disk and the tip point."""
     work = _full_chain(geometry, _config(psi))
-    return ArmFrames(
-        positions=work.P[:-1].copy(), rotations=work.R.copy(), tip=work.P[-1].copy()
-    )
+    return ArmFrames(positions=work.P[:-1].copy(), rotations=work.R.copy(), tip=work.P[-1].copy())
 
 
 def rod_polylines(geometry: Geometry, psi: object) -> np.ndarray:

@@ -250,7 +250,9 @@ class ControlLoop:
             mean_S=None if math.isnan(mean_s) else mean_s,
             rms_error_m=math.sqrt(stats.err2 / stats.steps) if have else None,
             max_error_m=stats.err_max if have else None,
-            lambda_norm=Range(stats.lam[0], stats.lam[1], stats.lam[2] / stats.steps) if have else None,
+            lambda_norm=Range(stats.lam[0], stats.lam[1], stats.lam[2] / stats.steps)
+            if have
+            else None,
             kp=Range(*stats.kp) if have else None,
             kd=Range(*stats.kd) if have else None,
             controller=self.controller.to_dict(),

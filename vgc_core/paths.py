@@ -176,7 +176,9 @@ class LinePath:
         a = tip_of(np.array(self.start))
         b = tip_of(np.array(self.end))
         if np.linalg.norm(b - a) < 1e-6:
-            raise InvalidParameter("end", self.end, "a configuration whose tip differs from start's")
+            raise InvalidParameter(
+                "end", self.end, "a configuration whose tip differs from start's"
+            )
         s, ds = min_jerk(t / duration_s)
         pos = a + s[:, None] * (b - a)
         vel = (ds / duration_s)[:, None] * (b - a)
@@ -306,7 +308,9 @@ class WaypointPath:
     def __post_init__(self) -> None:
         pts = np.asarray(self.points_m, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2:
-            raise InvalidParameter("points_m", f"shape {pts.shape}", "at least 2 points [x, y, z] m")
+            raise InvalidParameter(
+                "points_m", f"shape {pts.shape}", "at least 2 points [x, y, z] m"
+            )
         if not np.all(np.isfinite(pts)):
             bad = int(np.nonzero(~np.all(np.isfinite(pts), axis=1))[0][0])
             raise InvalidParameter(f"points_m[{bad}]", pts[bad].tolist(), "finite numbers in m")
@@ -314,7 +318,9 @@ class WaypointPath:
         if np.any(seg < 1e-6):
             bad = int(np.nonzero(seg < 1e-6)[0][0])
             raise InvalidParameter(
-                f"points_m[{bad + 1}]", pts[bad + 1].tolist(), "a point different from the one before"
+                f"points_m[{bad + 1}]",
+                pts[bad + 1].tolist(),
+                "a point different from the one before",
             )
         object.__setattr__(self, "points_m", tuple(tuple(float(v) for v in p) for p in pts))
         if self.times_s is not None:
@@ -388,7 +394,9 @@ def parse_waypoints_csv(text: str) -> WaypointPath:
     for n, line in rows[1:]:
         cells = next(csv.reader([line]))
         if len(cells) != len(cols):
-            raise InvalidParameter(f"waypoints line {n}", line, f"{len(cols)} numbers ({','.join(cols)})")
+            raise InvalidParameter(
+                f"waypoints line {n}", line, f"{len(cols)} numbers ({','.join(cols)})"
+            )
         try:
             nums = [float(c) for c in cells]
         except ValueError:

@@ -107,7 +107,7 @@ def _follow(psi0, targets, g, max_iter, tol, psis, resid, sigmas):
     dR = np.zeros((work_frames, 4, 3, 3))
     Rd = np.zeros((work_frames, 3, 3))
     Rdd = np.zeros((work_frames, 3, 3))
-    q = np.zeros((2, 6, 3, 3))
+    q = np.zeros((2, 8, 3, 3))
     psi = psi0.copy()
     err = np.zeros(3)
     step = np.zeros(4)
@@ -135,12 +135,16 @@ def _follow(psi0, targets, g, max_iter, tol, psis, resid, sigmas):
 
 def _check_rate_duration(rate_hz: float, duration_s: float) -> None:
     lo, hi = RATE_RANGE_HZ
-    if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) or not (
-        math.isfinite(rate_hz) and lo <= rate_hz <= hi
+    if (
+        isinstance(rate_hz, bool)
+        or not isinstance(rate_hz, (int, float))
+        or not (math.isfinite(rate_hz) and lo <= rate_hz <= hi)
     ):
         raise InvalidParameter("rate_hz", rate_hz, f"a control rate from {lo:g} to {hi:g} Hz")
-    if isinstance(duration_s, bool) or not isinstance(duration_s, (int, float)) or not (
-        math.isfinite(duration_s) and 0 < duration_s <= DURATION_MAX_S
+    if (
+        isinstance(duration_s, bool)
+        or not isinstance(duration_s, (int, float))
+        or not (math.isfinite(duration_s) and 0 < duration_s <= DURATION_MAX_S)
     ):
         raise InvalidParameter("duration_s", duration_s, f"a duration in (0, {DURATION_MAX_S:g}] s")
     if duration_s * rate_hz < 2:
@@ -279,4 +283,3 @@ def _check_steps(psis: np.ndarray, samples: PathSamples, limits: Limits) -> None
             f"control period (limit {limits.max_config_step_rad:.3f} rad): too fast, or "
             "through a singular configuration",
         )  # fmt: skip
-

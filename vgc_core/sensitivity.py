@@ -98,7 +98,7 @@ def _sensitivity_batch(psis, g, directions, norms, tips):
         dR = np.zeros((frames, 4, 3, 3))
         Rd = np.zeros((frames, 3, 3))
         Rdd = np.zeros((frames, 3, 3))
-        q = np.zeros((2, 6, 3, 3))
+        q = np.zeros((2, 8, 3, 3))
         _chain(psis[b], psis[b], g, False, R, P, dP, aP, dR, Rd, Rdd, q)
         length = np.zeros(6)
         jl = np.zeros((6, 4))

@@ -77,9 +77,7 @@ class SampleBlock:
 
     def truncated(self, n: int) -> SampleBlock:
         """The first n steps of this block."""
-        kw = {
-            f.name: getattr(self, f.name)[:n] for f in fields(self) if f.name != "first"
-        }
+        kw = {f.name: getattr(self, f.name)[:n] for f in fields(self) if f.name != "first"}
         return SampleBlock(first=self.first, **kw)
 
     def sample(self, i: int) -> Sample:

@@ -70,7 +70,7 @@ def _batch(state0, cs, preload, g, d, p, method, substeps, dt, rods_des, tip_des
             np.zeros((3, 4)), np.zeros((frames, 3, 3)), np.zeros((frames + 1, 3)),
             np.zeros((frames + 1, 3, 4)), np.zeros((frames + 1, 3)),
             np.zeros((frames, 4, 3, 3)), np.zeros((frames, 3, 3)), np.zeros((frames, 3, 3)),
-            np.zeros((2, 6, 3, 3)),
+            np.zeros((2, 8, 3, 3)),
         )  # fmt: skip
         forces = np.zeros(6)
         buf = np.zeros((12, 4))
