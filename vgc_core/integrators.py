@@ -47,7 +47,7 @@ class StepWork:
         self.mat = np.zeros((3, 4, 4))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rod_forces(u, p, forces):
     """Rod forces (N) from held voltages for the plant ``p``."""
     km = p[_p.P_FORCE_PER_VOLT]
@@ -57,14 +57,14 @@ def _rod_forces(u, p, forces):
         forces[j] = min(fmax, max(-fmax, f))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _accel(psi, dpsi, g, d, forces, terms, acc, rhs, chol):
     """acc = psi_ddot; leaves M and bias of this state in terms[0], terms[1]."""
     _terms(psi, dpsi, g, d, *terms)
     _accel_from_terms(forces, terms, acc, rhs, chol)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _accel_from_terms(forces, terms, acc, rhs, chol):
     """psi_ddot from already evaluated dynamics terms."""
     M, bias, jl = terms[0], terms[1], terms[3]
@@ -79,7 +79,7 @@ def _accel_from_terms(forces, terms, acc, rhs, chol):
             acc[a] = math.nan
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _ros2_step(state, g, d, forces, h, terms, buf, mat, fresh):
     """One ROS2 step of length h on state = [psi (4), psi_dot (4)] (in place).
 

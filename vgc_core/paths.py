@@ -377,6 +377,7 @@ def parse_waypoints_csv(text: str) -> WaypointPath:
     A header row naming the columns is required; blank lines and lines starting with
     ``#`` are ignored. Errors name the line and what was wrong.
     """
+    text = text.removeprefix("\ufeff")  # spreadsheets' "CSV UTF-8" starts with a BOM
     rows = [
         (n, line)
         for n, line in enumerate(text.splitlines(), 1)
@@ -403,6 +404,10 @@ def parse_waypoints_csv(text: str) -> WaypointPath:
             raise InvalidParameter(f"waypoints line {n}", line, "numbers only") from None
         if not all(math.isfinite(v) for v in nums):
             raise InvalidParameter(f"waypoints line {n}", line, "finite numbers")
+        if values and np.allclose(nums[-3:], values[-1][-3:], rtol=0.0, atol=1e-6):
+            raise InvalidParameter(
+                f"waypoints line {n}", line, "a point different from the one before (by > 1 um)"
+            )
         values.append(nums)
     if len(values) < 2:
         raise InvalidParameter("waypoints", f"{len(values)} point(s)", "at least 2 points")

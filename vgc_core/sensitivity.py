@@ -36,6 +36,7 @@ __all__ = [
 
 _RANK_TOL = 1e-12  # eigenvalues of J J^T below this fraction of the largest are zero
 _RANGE_TOL = 1e-9  # a direction component this small in a lost direction is ignored
+_CHOL_TOL = 1e-8  # Cholesky pivots below this fraction of trace(J J^T): use the eigen path
 
 
 @njit(cache=True)
@@ -43,33 +44,63 @@ def _sensitivity(jx, jl, direction, lam_out):
     """|Lambda| for a unit ``direction`` (3); writes Lambda (3) into lam_out.
 
     Returns 0 when the direction needs motion along a lost direction of J_xpsi.
+    Well-conditioned J J^T (the common case) is solved by a 3x3 Cholesky in
+    registers; near a singularity the eigen-decomposition decides what is lost.
     """
-    a = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            s = 0.0
-            for c in range(4):
-                s += jx[i, c] * jx[j, c]
-            a[i, j] = s
-    w = np.empty(3)
-    v = np.empty((3, 3))
-    sym3_eig(a, w, v)
-    wmax = max(w[0], max(w[1], w[2]))
-    q0 = 0.0
-    q1 = 0.0
-    q2 = 0.0
-    for e in range(3):
-        z = v[0, e] * direction[0] + v[1, e] * direction[1] + v[2, e] * direction[2]
-        if w[e] <= _RANK_TOL * wmax:
-            if abs(z) > _RANGE_TOL:
-                for i in range(3):
-                    lam_out[i] = 0.0
-                return 0.0
-            continue
-        coef = z / w[e]
-        q0 += v[0, e] * coef
-        q1 += v[1, e] * coef
-        q2 += v[2, e] * coef
+    a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+    for c in range(4):
+        x, y, z = jx[0, c], jx[1, c], jx[2, c]
+        a00 += x * x
+        a01 += x * y
+        a02 += x * z
+        a11 += y * y
+        a12 += y * z
+        a22 += z * z
+    trace = a00 + a11 + a22
+    ok = trace > 0.0
+    q0 = q1 = q2 = 0.0
+    if ok:
+        l00 = math.sqrt(a00) if a00 > 0.0 else 0.0
+        ok = l00 * l00 > _CHOL_TOL * trace
+    if ok:
+        l10 = a01 / l00
+        l20 = a02 / l00
+        p11 = a11 - l10 * l10
+        ok = p11 > _CHOL_TOL * trace
+    if ok:
+        l11 = math.sqrt(p11)
+        l21 = (a12 - l20 * l10) / l11
+        p22 = a22 - l20 * l20 - l21 * l21
+        ok = p22 > _CHOL_TOL * trace
+    if ok:
+        l22 = math.sqrt(p22)
+        y0 = direction[0] / l00
+        y1 = (direction[1] - l10 * y0) / l11
+        y2 = (direction[2] - l20 * y0 - l21 * y1) / l22
+        q2 = y2 / l22
+        q1 = (y1 - l21 * q2) / l11
+        q0 = (y0 - l10 * q1 - l20 * q2) / l00
+    else:
+        a = np.empty((3, 3))
+        a[0, 0], a[0, 1], a[0, 2] = a00, a01, a02
+        a[1, 0], a[1, 1], a[1, 2] = a01, a11, a12
+        a[2, 0], a[2, 1], a[2, 2] = a02, a12, a22
+        w = np.empty(3)
+        v = np.empty((3, 3))
+        sym3_eig(a, w, v)
+        wmax = max(w[0], max(w[1], w[2]))
+        for e in range(3):
+            z = v[0, e] * direction[0] + v[1, e] * direction[1] + v[2, e] * direction[2]
+            if w[e] <= _RANK_TOL * wmax:
+                if abs(z) > _RANGE_TOL:
+                    for i in range(3):
+                        lam_out[i] = 0.0
+                    return 0.0
+                continue
+            coef = z / w[e]
+            q0 += v[0, e] * coef
+            q1 += v[1, e] * coef
+            q2 += v[2, e] * coef
     ss = 0.0
     for j in range(6):
         ldot = 0.0
