@@ -404,9 +404,13 @@ def parse_waypoints_csv(text: str) -> WaypointPath:
             raise InvalidParameter(f"waypoints line {n}", line, "numbers only") from None
         if not all(math.isfinite(v) for v in nums):
             raise InvalidParameter(f"waypoints line {n}", line, "finite numbers")
-        if values and np.allclose(nums[-3:], values[-1][-3:], rtol=0.0, atol=1e-6):
+        if values and np.linalg.norm(np.subtract(nums[-3:], values[-1][-3:])) < 1e-6:
             raise InvalidParameter(
-                f"waypoints line {n}", line, "a point different from the one before (by > 1 um)"
+                f"waypoints line {n}", line, "a point different from the one before (by >= 1 um)"
+            )
+        if cols[0] == "t" and (nums[0] < 0 if not values else nums[0] <= values[-1][0]):
+            raise InvalidParameter(
+                f"waypoints line {n}", line, "times that increase from row to row, from t = 0 s"
             )
         values.append(nums)
     if len(values) < 2:

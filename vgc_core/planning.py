@@ -151,6 +151,23 @@ def _check_rate_duration(rate_hz: float, duration_s: float) -> None:
         raise InvalidParameter("duration_s", duration_s, "at least two control periods")
 
 
+def _nearest_gap(geometry: Geometry, point: np.ndarray) -> float:
+    """Distance from ``point`` to the nearest tip the Newton solve reaches."""
+    psis = np.zeros((1, 4))
+    resid = np.zeros(1)
+    sig = np.zeros(1)
+    _follow(_seed(geometry, point), np.asarray(point, float).reshape(1, 3), geometry.packed(),
+            200, 1e-12, psis, resid, sig)  # fmt: skip
+    return float(resid[0])
+
+
+def _seed(geometry: Geometry, point: np.ndarray) -> np.ndarray:
+    """Both modules bent equally towards ``point`` (the arm's C shape)."""
+    x, y = float(point[0]), float(point[1])
+    lever = 0.3 * geometry.total_length_m * geometry.platforms_per_module
+    return np.array([-y / lever + 1e-3, x / lever + 1e-3, -y / lever, x / lever])
+
+
 def solve_start_config(
     geometry: Geometry, point_m: np.ndarray, limits: Limits = Limits()
 ) -> np.ndarray:
@@ -159,9 +176,7 @@ def solve_start_config(
     Seeded with both modules bent equally towards the point (the arm's C shape), so
     the answer is the one nearest that shape.
     """
-    x, y = float(point_m[0]), float(point_m[1])
-    lever = 0.3 * geometry.total_length_m * 2 * geometry.platforms_per_module / 2
-    seed = np.array([-y / lever + 1e-3, x / lever + 1e-3, -y / lever, x / lever])
+    seed = _seed(geometry, np.asarray(point_m, float))
     psis = np.zeros((1, 4))
     resid = np.zeros(1)
     sig = np.zeros(1)
@@ -171,7 +186,7 @@ def solve_start_config(
         raise UnreachablePath(
             0, 0.0, tuple(point_m),
             f"the first point is outside the reachable workspace "
-            f"(closest tip found {resid[0] * 1000:.1f} mm away)",
+            f"(the nearest reachable tip found is {_distance(resid[0])} away)",
         )  # fmt: skip
     return psis[0]
 
@@ -209,7 +224,7 @@ def plan_trial(
     _follow(start, np.ascontiguousarray(samples.position), geometry.packed(), 8,
             limits.ik_tolerance_m * 1e-2, psis, resid, sigmas)  # fmt: skip
 
-    _check_residual(resid, sigmas, samples, limits)
+    _check_residual(geometry, resid, sigmas, samples, limits)
     _check_angles(geometry, psis, samples, limits)
     _check_steps(psis, samples, limits)
     rods = rod_lengths_batch(geometry, psis)
@@ -227,27 +242,46 @@ def plan_trial(
     )
 
 
+def _distance(metres: float) -> str:
+    """A distance for a sentence: micrometres below 1 mm, millimetres above."""
+    return f"{metres * 1e6:.1f} um" if metres < 1e-3 else f"{metres * 1000:.2f} mm"
+
+
 def _refuse(samples: PathSamples, k: int, reason: str) -> UnreachablePath:
     return UnreachablePath(k, float(samples.t[k]), tuple(samples.position[k]), reason)
 
 
 def _check_residual(
-    resid: np.ndarray, sigmas: np.ndarray, samples: PathSamples, limits: Limits
+    geometry: Geometry,
+    resid: np.ndarray,
+    sigmas: np.ndarray,
+    samples: PathSamples,
+    limits: Limits,
 ) -> None:
     bad = np.nonzero(resid > limits.ik_tolerance_m)[0]
     if bad.size == 0:
         return
     k = int(bad[0])
-    if sigmas[k] < SINGULAR_SIGMA:
+    # Is the point itself reachable? Solve for it afresh, away from the path's history.
+    gap = _nearest_gap(geometry, samples.position[k])
+    if gap <= limits.ik_tolerance_m:
+        gap = 0.0
+    if sigmas[k] < SINGULAR_SIGMA and gap < 1e-3:
         reason = (
-            "the arm is at or near a singular configuration (smallest singular value "
-            f"of J_xpsi {sigmas[k]:.2g} m/rad) and cannot move the tip in this direction; "
-            "the straight arm cannot move along Z"
+            "the arm is at or near a singular configuration (smallest singular value of "
+            f"J_xpsi {sigmas[k]:.2g} m/rad) where the tip cannot move the way the path asks "
+            "(the straight arm cannot move along Z)"
+        )
+        if gap > 0:
+            reason += f"; the nearest tip found for this point is {_distance(gap)} away"
+    elif gap > 0:
+        reason = (
+            f"outside the reachable workspace (the nearest reachable tip is {_distance(gap)} away)"
         )
     else:
         reason = (
-            f"outside the reachable workspace (the nearest reachable tip is "
-            f"{resid[k] * 1000:.2f} mm away)"
+            "the minimum-norm inverse kinematics cannot follow the path here (it stays "
+            f"{_distance(resid[k])} off); the point is reachable from another configuration"
         )
     raise _refuse(samples, k, reason)
 
