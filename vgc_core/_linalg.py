@@ -32,7 +32,7 @@ def mm3_add(a: np.ndarray, b: np.ndarray, scale: float, out: np.ndarray) -> None
             out[i, j] += scale * (a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cholesky_solve(a: np.ndarray, b: np.ndarray, work: np.ndarray, x: np.ndarray) -> bool:
     """Solve a x = b for symmetric positive definite ``a`` (n x n, n small).
 

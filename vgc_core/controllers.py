@@ -188,7 +188,7 @@ def vg_gains(k1: float, k2: float, lambda_norm: float) -> tuple[float, float]:
     return k1 / lam, k2 * lam
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _control_law(c, dt, rods, tip, rod_jac, tip_jac, rods_des, tip_des, direction,
                  integral, prev_error, flags, u_out, lam_out, err_buf):  # fmt: skip
     """One servo step. Returns (|Lambda|, kp, kd); writes u (6) and Lambda (3).

@@ -93,7 +93,7 @@ class ArmDynamics:
 # --------------------------------------------------------------------------- kernels
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _stiffness_damping(g, d, stiff, damp):
     """Diagonal generalized stiffness n k and damping n c on psi (4 each)."""
     n = g[_g.G_PLATFORMS]
@@ -105,13 +105,23 @@ def _stiffness_damping(g, d, stiff, damp):
 
 
 @njit(cache=True)
-def _terms(psi, dpsi, g, d, M, bias, rod_len, rod_jac, tip, tip_jac, ch_R, ch_P, ch_dP,
-           ch_aP, ch_dR, ch_Rd, ch_Rdd, ch_q):  # fmt: skip
+def _terms(psi, dpsi, g, d, terms):
     """Everything the integrator and the controllers need at one state.
 
     M (4x4); bias (4) = C psi_dot + X(psi) + D psi_dot, so that
     M psi_ddot = J_lpsi^T f - bias; rod lengths and J_lpsi; tip position and J_xpsi.
+    ``terms`` is ``TermsWork.args()``: those outputs, then the chain's scratch.
     """
+    M, bias, rod_len, rod_jac, tip, tip_jac = (
+        terms[0],
+        terms[1],
+        terms[2],
+        terms[3],
+        terms[4],
+        terms[5],
+    )
+    ch_R, ch_P, ch_dP, ch_aP = terms[6], terms[7], terms[8], terms[9]
+    ch_dR, ch_Rd, ch_Rdd, ch_q = terms[10], terms[11], terms[12], terms[13]
     _chain(psi, dpsi, g, True, ch_R, ch_P, ch_dP, ch_aP, ch_dR, ch_Rd, ch_Rdd, ch_q)
     _rods(psi, g, rod_len, rod_jac)
     n_masses = ch_P.shape[0] - 1  # disks 1..2n and the tip (index 0 is the base)
@@ -193,9 +203,9 @@ def dynamics_terms(
     vel = np.asarray(psi_dot, dtype=float).reshape(CONFIG_DIM)
     work = TermsWork(geometry.platforms_per_module)
     g, d = geometry.packed(), dynamics.packed()
-    _terms(cfg, vel, g, d, *work.args())
+    _terms(cfg, vel, g, d, work.args())
     full = TermsWork(geometry.platforms_per_module)
-    _terms(cfg, np.zeros(CONFIG_DIM), g, d, *full.args())
+    _terms(cfg, np.zeros(CONFIG_DIM), g, d, full.args())
     return DynamicsTerms(
         mass_matrix=work.M.copy(),
         bias=work.bias.copy(),

@@ -60,7 +60,7 @@ def _rod_forces(u, p, forces):
 @njit(cache=True, inline="always")
 def _accel(psi, dpsi, g, d, forces, terms, acc, rhs, chol):
     """acc = psi_ddot; leaves M and bias of this state in terms[0], terms[1]."""
-    _terms(psi, dpsi, g, d, *terms)
+    _terms(psi, dpsi, g, d, terms)
     _accel_from_terms(forces, terms, acc, rhs, chol)
 
 
@@ -171,7 +171,7 @@ def _rk4_step(state, g, d, forces, h, terms, buf, mat):
         state[4 + a] = y0v[a] + h / 6.0 * kv_sum[a]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _advance(state, u, g, d, p, dt, substeps, method, terms, forces, buf, mat, fresh):
     """Advance the plant by one control period dt with the voltages u held.
 

@@ -57,7 +57,7 @@ DLS_DAMPING = 0.01
 # --------------------------------------------------------------------------- kernels
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rot(a: float, b: float, q: np.ndarray) -> None:
     """q[0..5] = Q, dQ/da, dQ/db, d2Q/da2, d2Q/dadb, d2Q/db2 for Q = Rx(a) Ry(b)."""
     ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)

@@ -132,7 +132,7 @@ class ControlLoop:
         max_error_m: float = 0.2,
     ) -> None:
         if block_s is None:
-            block_s = 0.01 if realtime else 0.1
+            block_s = 0.01 if realtime else 1.0
         if not math.isfinite(block_s) or block_s <= 0:
             raise InvalidParameter("block_s", block_s, "a block length > 0 s")
         if not math.isfinite(max_error_m) or max_error_m <= 0:

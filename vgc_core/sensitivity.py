@@ -39,7 +39,7 @@ _RANGE_TOL = 1e-9  # a direction component this small in a lost direction is ign
 _CHOL_TOL = 1e-8  # Cholesky pivots below this fraction of trace(J J^T): use the eigen path
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sensitivity(jx, jl, direction, lam_out):
     """|Lambda| for a unit ``direction`` (3); writes Lambda (3) into lam_out.
 

@@ -36,7 +36,7 @@ def _closed_loop(state, c, integral, prev_error, flags, g, d, p, method, substep
     rod_len, rod_jac, tip, tip_jac = terms[2], terms[3], terms[4], terms[5]
     for i in range(n):
         k = k0 + i
-        _terms(state[0:4], state[4:8], g, d, *terms)
+        _terms(state[0:4], state[4:8], g, d, terms)
         lam_norm, kp, kd = _control_law(
             c, dt, rod_len, tip, rod_jac, tip_jac, rods_des[k], tip_des[k], direction[k],
             integral, prev_error, flags, u, lam, err_buf,
@@ -90,7 +90,7 @@ def _batch(state0, cs, preload, g, d, p, method, substeps, dt, rods_des, tip_des
         e_max = 0.0
         c = cs[b]
         for k in range(steps):
-            _terms(state[0:4], state[4:8], g, d, *terms)
+            _terms(state[0:4], state[4:8], g, d, terms)
             tip = terms[4]
             e2 = 0.0
             for a in range(3):
