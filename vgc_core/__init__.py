@@ -12,6 +12,7 @@ beta2]; the argument order is (geometry, psi, ...) throughout.
 
 from . import defaults
 from .backends import Backend, SampleBlock, Simulator
+from .backends.simulator import batch_scores
 from .backends.base import Sample
 from .controllers import Controller, PIDGains, ServoSettings, VGGains, vg_gains
 from .dynamics import (
