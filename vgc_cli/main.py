@@ -11,7 +11,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import sys  # noqa: E402
 
-from . import run, sensitivity  # noqa: E402
+from . import compare, recordings, run, sensitivity  # noqa: E402
 
 
 class _Parser(argparse.ArgumentParser):
@@ -30,6 +30,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run.register(sub)
     sensitivity.register(sub)
+    recordings.register(sub)
+    compare.register(sub)
     return parser
 
 

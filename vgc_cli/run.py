@@ -11,6 +11,7 @@ from vgc_core import (
     InvalidParameter,
     LinePath,
     PIDGains,
+    RecordingWriteError,
     ServoSettings,
     Simulator,
     StepPath,
@@ -70,6 +71,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--step-direction", default="x", help="step: x, y, z or 'dx,dy,dz' (default x)")
     s.add_argument(
         "--step-distance", type=float, default=0.01, help="step length, m (default 0.01)"
+    )
+    p.add_argument(
+        "--recordings", default="recordings", metavar="DIR",
+        help="folder the trial is recorded into (default ./recordings)",
+    )  # fmt: skip
+    p.add_argument("--no-record", action="store_true", help="do not record this trial")
+    p.add_argument(
+        "--realtime", action="store_true", help="pace the trial to the wall clock (as the robot)"
     )
     p.add_argument(
         "--json", action="store_true", help="print the result as one JSON line on stdout"
@@ -156,10 +165,13 @@ def execute(args: argparse.Namespace) -> int:
     try:
         result = run_trial(
             backend, controller, path, rate_hz=args.rate, duration_s=duration,
-            subscribers=[progress],
+            subscribers=[progress], realtime=args.realtime,
+            recordings=None if args.no_record else args.recordings,
         )  # fmt: skip
     except InvalidParameter as err:
         return fail(_as_flag(str(err)))
+    except RecordingWriteError as err:
+        return fail(f"{err} (use --recordings DIR to record elsewhere, or --no-record)")
     finally:
         progress.close()
     if args.json:
@@ -190,6 +202,7 @@ def _print_summary(result) -> None:
         f"mean S      {result.mean_S:.4g} m^2" if result.mean_S is not None else "mean S      -",
         f"RMS error   {result.rms_error_m * 1000:.3f} mm" if result.rms_error_m is not None else "",
         f"max error   {result.max_error_m * 1000:.3f} mm" if result.max_error_m is not None else "",
+        f"recording   {result.recording}" if result.recording else "",
     ]
     if result.lambda_norm is not None:
         lam, kp, kd = result.lambda_norm, result.kp, result.kd

@@ -12,8 +12,8 @@ beta2]; the argument order is (geometry, psi, ...) throughout.
 
 from . import defaults
 from .backends import Backend, SampleBlock, Simulator
-from .backends.simulator import batch_scores
 from .backends.base import Sample
+from .backends.simulator import batch_scores
 from .controllers import Controller, PIDGains, ServoSettings, VGGains, vg_gains
 from .dynamics import (
     ArmDynamics,
@@ -22,7 +22,16 @@ from .dynamics import (
     static_equilibrium,
     static_rod_forces,
 )
-from .errors import BackendFault, InvalidParameter, UnreachablePath, VgcError
+from .errors import (
+    BackendFault,
+    InvalidParameter,
+    NotARecording,
+    RecordingError,
+    RecordingWriteError,
+    UnknownRecording,
+    UnreachablePath,
+    VgcError,
+)
 from .fluctuation import FluctuationMeter, fluctuation_index, sample_stride
 from .geometry import Geometry
 from .kinematics import (
@@ -64,43 +73,33 @@ from .trial import run_trial
 __version__ = "0.1.0"
 
 __all__ = [
+    "arm_frames",
     "ArmDynamics",
     "Backend",
     "BackendFault",
+    "batch_scores",
     "CirclePath",
-    "ControlLoop",
     "Controller",
+    "ControlLoop",
+    "default_path",
+    "defaults",
     "DirectDrive",
+    "dynamics_terms",
+    "fluctuation_index",
     "FluctuationMeter",
     "Geometry",
     "InvalidParameter",
     "Limits",
     "LinePath",
-    "PIDGains",
-    "Sample",
-    "SampleBlock",
-    "Sensitivity",
-    "ServoSettings",
-    "Simulator",
-    "SpiralPath",
-    "StepPath",
-    "TrialPlan",
-    "TrialResult",
-    "UnreachablePath",
-    "VGGains",
-    "VgcError",
-    "WaypointPath",
-    "WorkspaceMap",
-    "arm_frames",
-    "default_path",
-    "defaults",
-    "dynamics_terms",
-    "fluctuation_index",
     "load_waypoints_csv",
     "mechanical_energy",
     "min_norm_inverse",
+    "NotARecording",
     "parse_waypoints_csv",
+    "PIDGains",
     "plan_trial",
+    "RecordingError",
+    "RecordingWriteError",
     "rod_jacobian",
     "rod_jacobian_batch",
     "rod_lengths",
@@ -108,16 +107,31 @@ __all__ = [
     "rod_polylines",
     "rod_velocity",
     "run_trial",
+    "Sample",
     "sample_stride",
+    "SampleBlock",
+    "Sensitivity",
     "sensitivity_norm_batch",
+    "ServoSettings",
+    "Simulator",
+    "SpiralPath",
     "static_equilibrium",
     "static_rod_forces",
+    "StepPath",
     "tip_jacobian",
     "tip_jacobian_batch",
     "tip_position",
     "tip_position_batch",
+    "TrialPlan",
+    "TrialResult",
+    "UnknownRecording",
+    "UnreachablePath",
     "velocity_sensitivity",
     "vg_gains",
+    "VgcError",
+    "VGGains",
+    "WaypointPath",
     "workspace_map",
+    "WorkspaceMap",
     "__version__",
 ]

@@ -6,7 +6,16 @@ terminal or a browser knows what to change.
 
 from __future__ import annotations
 
-__all__ = ["VgcError", "InvalidParameter", "UnreachablePath", "BackendFault"]
+__all__ = [
+    "VgcError",
+    "InvalidParameter",
+    "UnreachablePath",
+    "BackendFault",
+    "RecordingError",
+    "NotARecording",
+    "RecordingWriteError",
+    "UnknownRecording",
+]
 
 
 class VgcError(Exception):
@@ -52,3 +61,28 @@ class BackendFault(VgcError, RuntimeError):
     """The robot backend failed during a trial; the outputs were zeroed."""
 
     code = "backend_fault"
+
+
+class RecordingError(VgcError):
+    """A recording cannot be written or read."""
+
+    code = "recording_error"
+
+
+class NotARecording(RecordingError, ValueError):
+    """The file is not an MCAP file, not a vgc-lab recording, or of a newer format."""
+
+    code = "not_a_recording"
+
+
+class UnknownRecording(RecordingError, LookupError):
+    """No recording of that name exists in the recordings folder (or the name is unsafe)."""
+
+    code = "unknown_recording"
+
+
+class RecordingWriteError(RecordingError, OSError):
+    """Writing a recording failed: before motion (the trial is refused) or during it
+    (the trial is stopped safely and the file keeps everything written so far)."""
+
+    code = "recording_write_error"

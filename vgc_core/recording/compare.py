@@ -1,0 +1,187 @@
+"""Comparing two recorded trials: the paper's Figs. 8, 9 and 11 for any pair.
+
+Both trials are aligned on time since their start when they last equally long, and on
+path progress (t / duration) when they do not. S(k) is recomputed for each from the
+recorded x_desired and x_actual with the one definition in ``fluctuation``, so the
+numbers do not depend on what the recording software computed at the time.
+The reduction is that of B's mean S relative to A's: 100 (S_A - S_B) / S_A.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..fluctuation import WINDOW, fluctuation_index, sample_stride
+from ..loop import Range
+from .reader import Recording, StateArrays
+
+__all__ = ["TrialStats", "Comparison", "compare_recordings", "comparison_figure"]
+
+
+@dataclass(frozen=True)
+class TrialStats:
+    """The numbers of one side of a comparison."""
+
+    name: str
+    controller: str
+    path_kind: str
+    status: str
+    duration_s: float
+    steps: int
+    mean_S: float | None
+    rms_error_m: float
+    max_error_m: float
+    lambda_norm: Range
+    kp: Range
+    kd: Range
+
+    def to_dict(self) -> dict[str, object]:
+        d = dict(self.__dict__)
+        for key in ("lambda_norm", "kp", "kd"):
+            d[key] = getattr(self, key).to_dict()
+        return d
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Trial B against trial A; ``to_dict()`` is what `vgc compare --json` prints."""
+
+    a: TrialStats
+    b: TrialStats
+    aligned_on: str
+    """'time' (equal durations) or 'progress' (t / duration)."""
+    mean_S_reduction_percent: float | None
+    series: dict[str, dict[str, np.ndarray]]
+    """Per side: x (time or progress at each step), S at its sample times, and the
+    signals for the figure."""
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "a": self.a.to_dict(),
+            "b": self.b.to_dict(),
+            "aligned_on": self.aligned_on,
+            "mean_S_reduction_percent": self.mean_S_reduction_percent,
+        }
+
+
+def _stats(rec: Recording, state: StateArrays) -> tuple[TrialStats, dict[str, np.ndarray]]:
+    if len(state) == 0:
+        raise ValueError(f"{rec.path.name} has no recorded control steps to compare")
+    dt = 1.0 / rec.rate_hz
+    stride = sample_stride(dt, rec.sample_period_s)
+    err = state.tracking_error
+    sampled = np.ascontiguousarray(err[::stride])
+    s = fluctuation_index(sampled, WINDOW)
+    defined = s[~np.isnan(s)]
+    norms = np.linalg.norm(err, axis=1)
+    duration = len(state) * dt
+    stats = TrialStats(
+        name=rec.path.name,
+        controller=rec.metadata.get("controller", ""),
+        path_kind=rec.metadata.get("path_kind", ""),
+        status=rec.status,
+        duration_s=duration,
+        steps=len(state),
+        mean_S=float(defined.mean()) if defined.size else None,
+        rms_error_m=float(np.sqrt(np.mean(norms**2))),
+        max_error_m=float(norms.max()),
+        lambda_norm=Range(
+            float(state.lambda_norm.min()),
+            float(state.lambda_norm.max()),
+            float(state.lambda_norm.mean()),
+        ),  # fmt: skip
+        kp=Range(float(state.kp.min()), float(state.kp.max())),
+        kd=Range(float(state.kd.min()), float(state.kd.max())),
+    )
+    series = {
+        "t": state.t,
+        "t_S": state.t[::stride],
+        "S": s,
+        "x_desired": state.x_desired,
+        "x_actual": state.x_actual,
+        "error": norms,
+        "lambda_norm": state.lambda_norm,
+        "kp": state.kp,
+        "kd": state.kd,
+    }
+    return stats, series
+
+
+def compare_recordings(a: Path | str | Recording, b: Path | str | Recording) -> Comparison:
+    """Compare trial B with trial A (both files are opened and fully read)."""
+    rec_a = a if isinstance(a, Recording) else Recording.open(a)
+    rec_b = b if isinstance(b, Recording) else Recording.open(b)
+    stats_a, ser_a = _stats(rec_a, rec_a.state())
+    stats_b, ser_b = _stats(rec_b, rec_b.state())
+    same = math.isclose(stats_a.duration_s, stats_b.duration_s, rel_tol=1e-6, abs_tol=1e-9)
+    aligned = "time" if same else "progress"
+    for stats, ser in ((stats_a, ser_a), (stats_b, ser_b)):
+        scale = 1.0 if same else 1.0 / stats.duration_s
+        ser["x"] = ser["t"] * scale
+        ser["x_S"] = ser["t_S"] * scale
+    reduction = None
+    if stats_a.mean_S and stats_b.mean_S is not None:
+        reduction = 100.0 * (stats_a.mean_S - stats_b.mean_S) / stats_a.mean_S
+    return Comparison(stats_a, stats_b, aligned, reduction, {"a": ser_a, "b": ser_b})
+
+
+def comparison_figure(comparison: Comparison, out: Path | str) -> Path:
+    """Write the comparison as a PNG in the layout of the paper's Figs. 8, 9, 11:
+    (a) both actual paths over the desired one, (b) S(k), (c) |Lambda|, (d) kp, (e) kd."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a, b = comparison.series["a"], comparison.series["b"]
+    label_a = f"A: {comparison.a.controller.upper()} ({comparison.a.name})"
+    label_b = f"B: {comparison.b.controller.upper()} ({comparison.b.name})"
+    xlabel = "time since start (s)" if comparison.aligned_on == "time" else "path progress"
+    fig = plt.figure(figsize=(13, 8), constrained_layout=True)
+    grid = fig.add_gridspec(3, 2, width_ratios=[1.1, 1.0])
+    ax_path = fig.add_subplot(grid[:, 0])
+    desired = a["x_desired"]
+    spans = np.ptp(desired, axis=0)
+    i, j = (0, 1) if spans[2] < min(spans[0], spans[1]) else (0, 2)
+    names = "XYZ"
+    ax_path.plot(desired[:, i] * 1000, desired[:, j] * 1000, "k--", lw=1.2, label="desired")
+    ax_path.plot(a["x_actual"][:, i] * 1000, a["x_actual"][:, j] * 1000, lw=1.0, label=label_a)
+    ax_path.plot(b["x_actual"][:, i] * 1000, b["x_actual"][:, j] * 1000, lw=1.0, label=label_b)
+    ax_path.set_xlabel(f"{names[i]} (mm)")
+    ax_path.set_ylabel(f"{names[j]} (mm)")
+    ax_path.set_aspect("equal", adjustable="datalim")
+    red = comparison.mean_S_reduction_percent
+    title = "(a) tip paths"
+    if red is not None:
+        title += f" — mean S: B is {red:.1f}% {'below' if red >= 0 else 'above'} A"
+    ax_path.set_title(title)
+    ax_path.legend(fontsize=8, loc="best")
+    ax_s = fig.add_subplot(grid[0, 1])
+    ax_s.semilogy(a["x_S"], a["S"], lw=0.9, label="A")
+    ax_s.semilogy(b["x_S"], b["S"], lw=0.9, label="B")
+    ax_s.set_ylabel("S (m²)")
+    ax_s.set_title("(b) fluctuation index S(k)")
+    ax_s.legend(fontsize=8)
+    ax_l = fig.add_subplot(grid[1, 1], sharex=ax_s)
+    ax_l.plot(a["x"], a["lambda_norm"], lw=0.9, label="A")
+    ax_l.plot(b["x"], b["lambda_norm"], lw=0.9, label="B")
+    ax_l.set_ylabel("|Λ|")
+    ax_l.set_title("(c) velocity sensitivity")
+    sub = grid[2, 1].subgridspec(1, 2)
+    ax_kp = fig.add_subplot(sub[0, 0])
+    ax_kd = fig.add_subplot(sub[0, 1])
+    for ax, key, unit, tag in ((ax_kp, "kp", "V/m", "(d)"), (ax_kd, "kd", "V s/m", "(e)")):
+        ax.plot(a["x"], a[key], lw=0.9, label="A")
+        ax.plot(b["x"], b[key], lw=0.9, label="B")
+        ax.set_title(f"{tag} {key}")
+        ax.set_ylabel(unit)
+        ax.set_xlabel(xlabel)
+    ax_l.set_xlabel(xlabel)
+    out_path = Path(out)
+    fig.savefig(out_path, dpi=110)
+    plt.close(fig)
+    return out_path
