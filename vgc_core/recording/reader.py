@@ -333,12 +333,27 @@ class Recording:
                 ):
                     yield (m.log_time - t0) / 1e9, orjson.loads(m.data)
             return
-        with open(self.path, "rb") as f:
-            reader = make_reader(f)
-            for _schema, _channel, m in reader.iter_messages(
-                topics=[topic], start_time=start_ns, end_time=end_ns, log_time_order=True
-            ):
-                yield (m.log_time - t0) / 1e9, orjson.loads(m.data)
+        last = -1
+        try:
+            with open(self.path, "rb") as f:
+                reader = make_reader(f, validate_crcs=True)
+                for _schema, _channel, m in reader.iter_messages(
+                    topics=[topic], starting_at=start_ns, ending_before=end_ns, log_time_order=True
+                ):
+                    msg = orjson.loads(m.data)
+                    last = m.log_time
+                    yield (m.log_time - t0) / 1e9, msg
+        except Exception as err:  # a damaged chunk in an indexed file: scan the rest
+            self._fall_back_to_scan(f"reading through the index failed ({type(err).__name__})")
+            for t, msg in self.messages(topic, start_s, end_s):
+                if t0 + int(round(t * 1e9)) > last:
+                    yield t, msg
+
+    def _fall_back_to_scan(self, why: str) -> None:
+        self._scan = _scan(self.path)
+        self.incomplete = True
+        self.problems = [why, *self._scan.problems]
+        self._topics = {c.topic: c.id for c in self._scan.channels.values()}
 
     def state(self, start_s: float | None = None, end_s: float | None = None) -> StateArrays:
         """/control/state between start_s and end_s as numpy arrays."""

@@ -1,0 +1,87 @@
+"""`vgc run` records; `vgc recordings ls/recover` and `vgc compare` read the files."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from vgc_core.recording import compare_recordings
+
+
+def vgc(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "vgc_cli", *args], capture_output=True,
+                          text=True, timeout=300)  # fmt: skip
+
+
+@pytest.fixture
+def two_trials(tmp_path):
+    out = {}
+    for kind in ("pid", "vg"):
+        run = vgc("run", "--path", "circle", "--controller", kind, "--duration", "2", "--json")
+        assert run.returncode == 0, run.stderr
+        out[kind] = json.loads(run.stdout)
+    return out
+
+
+def test_run_records_by_default_and_says_where(two_trials):
+    for kind, result in two_trials.items():
+        path = Path(result["recording"])
+        assert path.is_file() and path.parent.name == "recordings" and kind in path.name
+
+
+def test_no_record_writes_nothing(tmp_path):
+    run = vgc("run", "--path", "step", "--duration", "0.2", "--no-record", "--json")
+    assert run.returncode == 0 and json.loads(run.stdout)["recording"] is None
+    assert not (tmp_path / "recordings").exists()
+
+
+def test_ls_lists_both_with_their_summaries(two_trials):
+    ls = vgc("recordings", "ls", "--json")
+    assert ls.returncode == 0
+    rows = {r["controller"]: r for r in json.loads(ls.stdout)["recordings"]}
+    assert set(rows) == {"pid", "vg"}
+    for kind, row in rows.items():
+        assert row["status"] == "completed" and row["path_kind"] == "circle"
+        assert row["mean_S"] == pytest.approx(two_trials[kind]["mean_S"], rel=1e-12)
+        assert row["duration_s"] == pytest.approx(2.0) and row["backend"] == "sim"
+    table = vgc("recordings", "ls")
+    assert "completed" in table.stdout and "circle" in table.stdout
+
+
+def test_compare_prints_the_same_numbers_as_the_library_and_draws_the_figure(two_trials, tmp_path):
+    a, b = two_trials["pid"]["recording"], two_trials["vg"]["recording"]
+    out = vgc("compare", a, b, "--json", "--plot", str(tmp_path / "cmp.png"))
+    assert out.returncode == 0, out.stderr
+    printed = json.loads(out.stdout)
+    lib = compare_recordings(a, b)
+    assert printed["mean_S_reduction_percent"] == pytest.approx(lib.mean_S_reduction_percent)
+    assert printed["a"]["mean_S"] == pytest.approx(two_trials["pid"]["mean_S"], rel=1e-12)
+    expected = 100 * (printed["a"]["mean_S"] - printed["b"]["mean_S"]) / printed["a"]["mean_S"]
+    assert printed["mean_S_reduction_percent"] == pytest.approx(expected)
+    png = (tmp_path / "cmp.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+
+
+def test_recover_a_truncated_file(two_trials, tmp_path):
+    src = Path(two_trials["vg"]["recording"])
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(src.read_bytes()[: src.stat().st_size // 2])
+    out = vgc("recordings", "recover", str(cut), "--json")
+    assert out.returncode == 0, out.stderr
+    fixed = Path(json.loads(out.stdout)["recovered"])
+    assert fixed.is_file() and fixed.name == "cut.recovered.mcap"
+    again = vgc("recordings", "recover", str(cut), "--out", str(fixed))
+    assert again.returncode == 2 and "already exists" in again.stderr
+
+
+def test_compare_refuses_a_file_that_is_not_a_recording(tmp_path, two_trials):
+    junk = tmp_path / "junk.mcap"
+    junk.write_text("hello")
+    out = vgc("compare", str(junk), two_trials["vg"]["recording"])
+    assert out.returncode == 2 and "not an MCAP file" in out.stderr
+    missing = vgc("compare", str(tmp_path / "none.mcap"), two_trials["vg"]["recording"])
+    assert missing.returncode == 2 and "cannot open" in missing.stderr
