@@ -146,3 +146,23 @@ def test_chunks_are_zstd_and_about_256_kib(recorded):
     assert len(chunks) >= 2
     assert all(c.compression == "zstd" for c in chunks)
     assert max(c.uncompressed_size for c in chunks) < CHUNK_BYTES + 64 * 1024
+
+
+def test_columns_attachment_equals_the_state_messages(recorded, tmp_path):
+    result, _ = recorded
+    rec = Recording.open(result.recording)
+    assert rec.attachment("columns.npz") is not None
+    columns = rec.columns()
+    state = rec.state()
+    np.testing.assert_array_equal(columns["x_actual"], state.x_actual)
+    np.testing.assert_array_equal(columns["kd"], state.kd)
+    np.testing.assert_array_equal(columns["t"], state.t)
+    # a file cut short has no such attachment: the columns come from the messages
+    data = Path(result.recording).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    short = Recording.open(cut)
+    part = short.columns()
+    n = part["t"].size
+    assert 0 < n < len(state)
+    np.testing.assert_array_equal(part["x_actual"], state.x_actual[:n])

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..fluctuation import WINDOW, fluctuation_index, sample_stride
 from ..loop import Range
-from .reader import Recording, StateArrays
+from .reader import Recording
 
 __all__ = ["TrialStats", "Comparison", "compare_recordings", "comparison_figure"]
 
@@ -68,45 +68,43 @@ class Comparison:
         }
 
 
-def _stats(rec: Recording, state: StateArrays) -> tuple[TrialStats, dict[str, np.ndarray]]:
-    if len(state) == 0:
+def _stats(rec: Recording, cols: dict[str, np.ndarray]) -> tuple[TrialStats, dict[str, np.ndarray]]:
+    steps = int(cols["t"].size)
+    if steps == 0:
         raise ValueError(f"{rec.path.name} has no recorded control steps to compare")
     dt = 1.0 / rec.rate_hz
     stride = sample_stride(dt, rec.sample_period_s)
-    err = state.tracking_error
+    err = cols["x_actual"] - cols["x_desired"]
     sampled = np.ascontiguousarray(err[::stride])
     s = fluctuation_index(sampled, WINDOW)
     defined = s[~np.isnan(s)]
     norms = np.linalg.norm(err, axis=1)
-    duration = len(state) * dt
+    duration = steps * dt
+    lam, kp, kd = cols["lambda_norm"], cols["kp"], cols["kd"]
     stats = TrialStats(
         name=rec.path.name,
         controller=rec.metadata.get("controller", ""),
         path_kind=rec.metadata.get("path_kind", ""),
         status=rec.status,
         duration_s=duration,
-        steps=len(state),
+        steps=steps,
         mean_S=float(defined.mean()) if defined.size else None,
         rms_error_m=float(np.sqrt(np.mean(norms**2))),
         max_error_m=float(norms.max()),
-        lambda_norm=Range(
-            float(state.lambda_norm.min()),
-            float(state.lambda_norm.max()),
-            float(state.lambda_norm.mean()),
-        ),  # fmt: skip
-        kp=Range(float(state.kp.min()), float(state.kp.max())),
-        kd=Range(float(state.kd.min()), float(state.kd.max())),
+        lambda_norm=Range(float(lam.min()), float(lam.max()), float(lam.mean())),
+        kp=Range(float(kp.min()), float(kp.max())),
+        kd=Range(float(kd.min()), float(kd.max())),
     )
     series = {
-        "t": state.t,
-        "t_S": state.t[::stride],
+        "t": cols["t"],
+        "t_S": cols["t"][::stride],
         "S": s,
-        "x_desired": state.x_desired,
-        "x_actual": state.x_actual,
+        "x_desired": cols["x_desired"],
+        "x_actual": cols["x_actual"],
         "error": norms,
-        "lambda_norm": state.lambda_norm,
-        "kp": state.kp,
-        "kd": state.kd,
+        "lambda_norm": lam,
+        "kp": kp,
+        "kd": kd,
     }
     return stats, series
 
@@ -115,8 +113,8 @@ def compare_recordings(a: Path | str | Recording, b: Path | str | Recording) -> 
     """Compare trial B with trial A (both files are opened and fully read)."""
     rec_a = a if isinstance(a, Recording) else Recording.open(a)
     rec_b = b if isinstance(b, Recording) else Recording.open(b)
-    stats_a, ser_a = _stats(rec_a, rec_a.state())
-    stats_b, ser_b = _stats(rec_b, rec_b.state())
+    stats_a, ser_a = _stats(rec_a, rec_a.columns())
+    stats_b, ser_b = _stats(rec_b, rec_b.columns())
     same = math.isclose(stats_a.duration_s, stats_b.duration_s, rel_tol=1e-6, abs_tol=1e-9)
     aligned = "time" if same else "progress"
     for stats, ser in ((stats_a, ser_a), (stats_b, ser_b)):

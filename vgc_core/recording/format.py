@@ -50,6 +50,14 @@ ARM_RATE_HZ = 40.0
 PATH_REPEAT_S = 1.0
 """/viz/path is repeated this often so that it survives a seek in a viewer."""
 FRAME_ID = "base"
+COLUMNS_ATTACHMENT = "columns.npz"
+"""Attachment written at a clean end: the signals a comparison needs as float64
+columns (an uncompressed numpy .npz), so that comparing long trials does not decode
+millions of JSON messages. Readers fall back to /control/state without it."""
+COLUMNS = {
+    "t": "t", "x_desired": "x_desired", "x_actual": "x_actual",
+    "lambda_norm": "lambda_norm", "kp": "kp", "kd": "kd",
+}  # fmt: skip
 
 LOG_INFO = 2
 LOG_WARNING = 3

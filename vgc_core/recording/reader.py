@@ -206,6 +206,23 @@ class Recording:
         self._scan: _Scan | None = None
         self._summary = None
         self._topics: dict[str, int] = {}
+        self._file = None
+        self._reader = None
+
+    def close(self) -> None:
+        """Close the file handle kept for indexed reads (also done on garbage collection)."""
+        if self._file is not None:
+            self._file.close()
+            self._file = self._reader = None
+
+    def __enter__(self) -> Recording:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        self.close()
 
     @classmethod
     def open(cls, path: Path | str) -> Recording:
@@ -214,12 +231,16 @@ class Recording:
         _check_magic(rec.path)
         summary = None
         try:
-            with open(rec.path, "rb") as f:
-                reader = make_reader(f)
-                summary = reader.get_summary()
-                if summary is not None:
-                    metas = list(reader.iter_metadata())
+            f = open(rec.path, "rb")  # noqa: SIM115 - kept open for indexed reads
+            reader = make_reader(f, validate_crcs=True)
+            summary = reader.get_summary()
+            if summary is not None:
+                metas = list(reader.iter_metadata())
+                rec._file, rec._reader = f, reader
+            else:
+                f.close()
         except (McapError, ValueError, struct.error, EOFError):
+            f.close()
             summary = None
         if summary is None:
             rec._scan = _scan(rec.path)
@@ -305,10 +326,9 @@ class Recording:
         if self._scan is not None:
             found = [a for a in self._scan.attachments if a.name == name]
             return found[0].data if found else None
-        with open(self.path, "rb") as f:
-            for a in make_reader(f).iter_attachments():
-                if a.name == name:
-                    return a.data
+        for a in self._reader.iter_attachments():
+            if a.name == name:
+                return a.data
         return None
 
     # -- messages ----------------------------------------------------------------
@@ -335,14 +355,12 @@ class Recording:
             return
         last = -1
         try:
-            with open(self.path, "rb") as f:
-                reader = make_reader(f, validate_crcs=True)
-                for _schema, _channel, m in reader.iter_messages(
-                    topics=[topic], starting_at=start_ns, ending_before=end_ns, log_time_order=True
-                ):
-                    msg = orjson.loads(m.data)
-                    last = m.log_time
-                    yield (m.log_time - t0) / 1e9, msg
+            for _schema, _channel, m in self._reader.iter_messages(
+                topics=[topic], starting_at=start_ns, ending_before=end_ns, log_time_order=True
+            ):
+                msg = orjson.loads(m.data)
+                last = m.log_time
+                yield (m.log_time - t0) / 1e9, msg
         except Exception as err:  # a damaged chunk in an indexed file: scan the rest
             self._fall_back_to_scan(f"reading through the index failed ({type(err).__name__})")
             for t, msg in self.messages(topic, start_s, end_s):
@@ -350,10 +368,24 @@ class Recording:
                     yield t, msg
 
     def _fall_back_to_scan(self, why: str) -> None:
+        self.close()
         self._scan = _scan(self.path)
         self.incomplete = True
         self.problems = [why, *self._scan.problems]
         self._topics = {c.topic: c.id for c in self._scan.channels.values()}
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """t, x_desired, x_actual, lambda_norm, kp, kd of every step as arrays.
+
+        From the ``columns.npz`` attachment of a cleanly ended file (fast), else from
+        /control/state; both give the same numbers.
+        """
+        data = self.attachment(fmt.COLUMNS_ATTACHMENT) if self.end is not None else None
+        if data is not None:
+            with np.load(io.BytesIO(data)) as npz:
+                return {k: npz[k] for k in fmt.COLUMNS}
+        state = self.state()
+        return {k: getattr(state, attr) for k, attr in fmt.COLUMNS.items()}
 
     def state(self, start_s: float | None = None, end_s: float | None = None) -> StateArrays:
         """/control/state between start_s and end_s as numpy arrays."""

@@ -14,6 +14,7 @@ calls ``on_fault`` (the loop's abort), and the file keeps everything written bef
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import math
 import os
@@ -26,6 +27,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import BinaryIO
 
+import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from ..backends.base import Backend, SampleBlock
@@ -95,6 +97,7 @@ class TrialRecorder:
         self._arm_stride = max(1, int(round(plan.rate_hz / fmt.ARM_RATE_HZ)))
         self._next_path_t = 0.0
         self._last_flush = 0.0
+        self._columns: dict[str, list] = {k: [] for k in fmt.COLUMNS}
 
     # -- lifecycle ---------------------------------------------------------------
     def open(self) -> Path | None:
@@ -189,6 +192,8 @@ class TrialRecorder:
         return self._t0_ns + int(round(t * 1e9))
 
     def _write_block(self, block: SampleBlock) -> None:
+        for key, attr in fmt.COLUMNS.items():
+            self._columns[key].append(getattr(block, attr))
         w = self._writer
         state = self._channels[fmt.TOPIC_STATE]
         for i, payload in enumerate(fmt.state_payloads(block)):
@@ -220,8 +225,16 @@ class TrialRecorder:
             level = fmt.LOG_INFO if result.status == "completed" else fmt.LOG_WARNING
             self._log(end_t, level, f"trial {result.status}: {result.reason}")
             self._writer.add_metadata("trial_end", _end_metadata(result))
+            self._writer.add_attachment(self._t0_ns, self._ns(end_t), fmt.COLUMNS_ATTACHMENT,
+                                        "application/x-npz", self._columns_npz())  # fmt: skip
             self._writer.finish()
         self._close_file()
+
+    def _columns_npz(self) -> bytes:
+        buf = io.BytesIO()
+        arrays = {k: np.concatenate(v) if v else np.zeros(0) for k, v in self._columns.items()}
+        np.savez(buf, **arrays)
+        return buf.getvalue()
 
     def _close_file(self) -> None:
         if self._file is not None and self._stream is None:
