@@ -26,7 +26,7 @@ from numba import njit
 from . import geometry as _g
 from .errors import InvalidParameter
 from .geometry import CONFIG_DIM, RODS, Geometry
-from .kinematics import ChainWork, _chain, _rods
+from .kinematics import ChainWork, _chain, _chain_scratch, _rods
 
 __all__ = [
     "ArmDynamics",
@@ -158,24 +158,24 @@ def _terms(psi, dpsi, g, d, terms):
             tip_jac[i, c] = ch_dP[t, i, c]
 
 
+@njit(cache=True)
+def _terms_scratch(n):
+    """Fresh output and scratch arrays of ``_terms`` (the ``terms`` tuple)."""
+    outputs = (np.zeros((4, 4)), np.zeros(4), np.zeros(6), np.zeros((6, 4)), np.zeros(3),
+               np.zeros((3, 4)))  # fmt: skip
+    return outputs + _chain_scratch(n)
+
+
 class TermsWork:
     """Output and scratch arrays of ``_terms`` for one geometry."""
 
     def __init__(self, n: int) -> None:
-        self.M = np.zeros((CONFIG_DIM, CONFIG_DIM))
-        self.bias = np.zeros(CONFIG_DIM)
-        self.rod_len = np.zeros(RODS)
-        self.rod_jac = np.zeros((RODS, CONFIG_DIM))
-        self.tip = np.zeros(3)
-        self.tip_jac = np.zeros((3, CONFIG_DIM))
-        self.chain = ChainWork(n)
+        self._args = _terms_scratch(n)
+        self.M, self.bias, self.rod_len, self.rod_jac, self.tip, self.tip_jac = self._args[:6]
+        self.chain = self._args[6:]
 
     def args(self) -> tuple[np.ndarray, ...]:
-        c = self.chain
-        return (
-            self.M, self.bias, self.rod_len, self.rod_jac, self.tip, self.tip_jac,
-            c.R, c.P, c.dP, c.aP, c.dR, c.Rd, c.Rdd, c.q,
-        )  # fmt: skip
+        return self._args
 
 
 # ------------------------------------------------------------------- public wrappers

@@ -87,19 +87,23 @@ def _rot(a: float, b: float, q: np.ndarray) -> None:
     q[5, 2, 0], q[5, 2, 1], q[5, 2, 2] = ca * sb, 0.0, -ca * cb
 
 
+@njit(cache=True)
+def _chain_scratch(n):
+    """Fresh scratch arrays of ``_chain`` for n platforms per module:
+    (R, P, dP, aP, dR, Rd, Rdd, q)."""
+    frames = 2 * n + 1
+    return (
+        np.zeros((frames, 3, 3)), np.zeros((frames + 1, 3)), np.zeros((frames + 1, 3, 4)),
+        np.zeros((frames + 1, 3)), np.zeros((frames, 4, 3, 3)), np.zeros((frames, 3, 3)),
+        np.zeros((frames, 3, 3)), np.zeros((2, 8, 3, 3)),
+    )  # fmt: skip
+
+
 class ChainWork:
     """Scratch arrays of ``_chain`` for a geometry with ``n`` platforms per module."""
 
     def __init__(self, n: int) -> None:
-        frames = 2 * n + 1
-        self.R = np.zeros((frames, 3, 3))
-        self.P = np.zeros((frames + 1, 3))
-        self.dP = np.zeros((frames + 1, 3, 4))
-        self.aP = np.zeros((frames + 1, 3))
-        self.dR = np.zeros((frames, 4, 3, 3))
-        self.Rd = np.zeros((frames, 3, 3))
-        self.Rdd = np.zeros((frames, 3, 3))
-        self.q = np.zeros((2, 8, 3, 3))
+        self.R, self.P, self.dP, self.aP, self.dR, self.Rd, self.Rdd, self.q = _chain_scratch(n)
 
 
 @njit(cache=True)
@@ -266,15 +270,15 @@ def _fk_point(psi, g, tip, jx, work_P, work_dP, work_aP, R, dR, Rd, Rdd, q):
 @njit(cache=True, parallel=True)
 def _tip_batch(psis, g, tips, jxs):
     n = int(g[_g.G_PLATFORMS])
-    frames = 2 * n + 1
     for b in prange(psis.shape[0]):
-        R = np.zeros((frames, 3, 3))
-        P = np.zeros((frames + 1, 3))
-        dP = np.zeros((frames + 1, 3, 4))
-        aP = np.zeros((frames + 1, 3))
-        dR = np.zeros((frames, 4, 3, 3))
-        Rd = np.zeros((frames, 3, 3))
-        Rdd = np.zeros((frames, 3, 3))
+        frames = 2 * n + 1  # allocated here: see simulator._batch on prange and tuples
+        R, P = np.zeros((frames, 3, 3)), np.zeros((frames + 1, 3))
+        dP, aP = np.zeros((frames + 1, 3, 4)), np.zeros((frames + 1, 3))
+        dR, Rd, Rdd = (
+            np.zeros((frames, 4, 3, 3)),
+            np.zeros((frames, 3, 3)),
+            np.zeros((frames, 3, 3)),
+        )
         q = np.zeros((2, 8, 3, 3))
         _fk_point(psis[b], g, tips[b], jxs[b], P, dP, aP, R, dR, Rd, Rdd, q)
 

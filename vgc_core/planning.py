@@ -27,6 +27,7 @@ from .geometry import Geometry
 from .kinematics import (
     SINGULAR_SIGMA,
     _chain,
+    _chain_scratch,
     _inverse_apply,
     rod_lengths_batch,
     tip_position,
@@ -99,20 +100,12 @@ class TrialPlan:
 def _follow(psi0, targets, g, max_iter, tol, psis, resid, sigmas):
     """Closed-loop minimum-norm IK along ``targets`` (N x 3) from psi0."""
     n = int(g[0])
-    work_frames = 2 * n + 1
-    R = np.zeros((work_frames, 3, 3))
-    P = np.zeros((work_frames + 1, 3))
-    dP = np.zeros((work_frames + 1, 3, 4))
-    aP = np.zeros((work_frames + 1, 3))
-    dR = np.zeros((work_frames, 4, 3, 3))
-    Rd = np.zeros((work_frames, 3, 3))
-    Rdd = np.zeros((work_frames, 3, 3))
-    q = np.zeros((2, 8, 3, 3))
+    R, P, dP, aP, dR, Rd, Rdd, q = _chain_scratch(n)
     psi = psi0.copy()
     err = np.zeros(3)
     step = np.zeros(4)
     sig = np.zeros(1)
-    t = work_frames
+    t = 2 * n + 1
     for k in range(targets.shape[0]):
         e_norm = 0.0
         for _it in range(max_iter + 1):

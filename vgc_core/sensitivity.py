@@ -120,15 +120,15 @@ def _sensitivity(jx, jl, direction, lam_out):
 @njit(cache=True, parallel=True)
 def _sensitivity_batch(psis, g, directions, norms, tips):
     n = int(g[0])
-    frames = 2 * n + 1
     for b in prange(psis.shape[0]):
-        R = np.zeros((frames, 3, 3))
-        P = np.zeros((frames + 1, 3))
-        dP = np.zeros((frames + 1, 3, 4))
-        aP = np.zeros((frames + 1, 3))
-        dR = np.zeros((frames, 4, 3, 3))
-        Rd = np.zeros((frames, 3, 3))
-        Rdd = np.zeros((frames, 3, 3))
+        frames = 2 * n + 1  # allocated here: see simulator._batch on prange and tuples
+        R, P = np.zeros((frames, 3, 3)), np.zeros((frames + 1, 3))
+        dP, aP = np.zeros((frames + 1, 3, 4)), np.zeros((frames + 1, 3))
+        dR, Rd, Rdd = (
+            np.zeros((frames, 4, 3, 3)),
+            np.zeros((frames, 3, 3)),
+            np.zeros((frames, 3, 3)),
+        )
         q = np.zeros((2, 8, 3, 3))
         _chain(psis[b], psis[b], g, False, R, P, dP, aP, dR, Rd, Rdd, q)
         length = np.zeros(6)

@@ -57,14 +57,16 @@ def _closed_loop(state, c, integral, prev_error, flags, g, d, p, method, substep
 
 @njit(cache=True, parallel=True)
 def _batch(state0, cs, preload, g, d, p, method, substeps, dt, rods_des, tip_des, direction,
-           stride, window, n_frames_plus, scores):  # fmt: skip
+           stride, window, scores):  # fmt: skip
     """Run one whole trial per controller row of ``cs`` and score it.
 
     scores[b] = (mean S, RMS tracking error, max tracking error, final-state finite).
     """
     steps = rods_des.shape[0]
     for b in prange(cs.shape[0]):
-        frames = n_frames_plus
+        # Allocated here, not by calling dynamics._terms_scratch: inside numba's prange a
+        # tuple of arrays returned by a function gave wrong VG results (a test checks).
+        frames = 2 * int(g[0]) + 1
         terms = (
             np.zeros((4, 4)), np.zeros(4), np.zeros(6), np.zeros((6, 4)), np.zeros(3),
             np.zeros((3, 4)), np.zeros((frames, 3, 3)), np.zeros((frames + 1, 3)),
@@ -227,8 +229,7 @@ def batch_scores(
     state0 = np.zeros(8)
     state0[:4] = plan.start_config
     scores = np.zeros((len(controllers), 4))
-    n = simulator.geometry.platforms_per_module
     _batch(state0, cs, preload, simulator._g, simulator._d, simulator._p, simulator._method,
            simulator.substeps, plan.dt, plan.rods_desired, plan.x_desired, plan.direction,
-           stride, window, 2 * n + 1, scores)  # fmt: skip
+           stride, window, scores)  # fmt: skip
     return scores

@@ -9,12 +9,12 @@ paper-style comparison of two trials.
 from .compare import Comparison, TrialStats, compare_recordings, comparison_figure
 from .format import FORMAT_NAME, FORMAT_VERSION, TOPIC_ARM, TOPIC_LOG, TOPIC_PATH, TOPIC_STATE
 from .names import create_recording_file, resolve_recording
-from .reader import Recording, RecordingSummary, StateArrays, list_recordings, recover
+from .reader import Recording, RecordingSummary, list_recordings, recover
 from .writer import TrialRecorder
 
 __all__ = [
     "Comparison", "FORMAT_NAME", "FORMAT_VERSION", "Recording", "RecordingSummary",
-    "StateArrays", "TOPIC_ARM", "TOPIC_LOG", "TOPIC_PATH", "TOPIC_STATE", "TrialRecorder",
+    "TOPIC_ARM", "TOPIC_LOG", "TOPIC_PATH", "TOPIC_STATE", "TrialRecorder",
     "TrialStats", "compare_recordings", "comparison_figure", "create_recording_file",
     "list_recordings", "recover", "resolve_recording",
 ]  # fmt: skip

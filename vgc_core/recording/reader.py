@@ -37,10 +37,11 @@ from mcap.records import (
 from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType, Writer
 
+from ..backends.base import SampleBlock
 from ..errors import NotARecording
 from . import format as fmt
 
-__all__ = ["Recording", "RecordingSummary", "StateArrays", "list_recordings", "recover"]
+__all__ = ["Recording", "RecordingSummary", "list_recordings", "recover"]
 
 MAGIC = b"\x89MCAP0\r\n"
 _STATE_VECTORS = {
@@ -48,33 +49,6 @@ _STATE_VECTORS = {
     "config": 4, "lambda": 3,
 }  # fmt: skip
 _STATE_SCALARS = ("t", "lambda_norm", "kp", "ki", "kd", "S")
-
-
-@dataclass(frozen=True)
-class StateArrays:
-    """/control/state as arrays, one row per recorded control step."""
-
-    t: np.ndarray
-    x_desired: np.ndarray
-    x_actual: np.ndarray
-    rods_desired: np.ndarray
-    rods_actual: np.ndarray
-    voltage: np.ndarray
-    config: np.ndarray
-    lambda_vec: np.ndarray
-    lambda_norm: np.ndarray
-    kp: np.ndarray
-    ki: np.ndarray
-    kd: np.ndarray
-    S: np.ndarray
-    """NaN where S was not yet defined."""
-
-    def __len__(self) -> int:
-        return int(self.t.size)
-
-    @property
-    def tracking_error(self) -> np.ndarray:
-        return self.x_actual - self.x_desired
 
 
 @dataclass(frozen=True)
@@ -387,8 +361,9 @@ class Recording:
         state = self.state()
         return {k: getattr(state, attr) for k, attr in fmt.COLUMNS.items()}
 
-    def state(self, start_s: float | None = None, end_s: float | None = None) -> StateArrays:
-        """/control/state between start_s and end_s as numpy arrays."""
+    def state(self, start_s: float | None = None, end_s: float | None = None) -> SampleBlock:
+        """/control/state between start_s and end_s as numpy arrays: the same
+        SampleBlock the control loop produced (S is NaN where it was undefined)."""
         rows = [msg for _t, msg in self.messages(fmt.TOPIC_STATE, start_s, end_s)]
         n = len(rows)
         cols: dict[str, np.ndarray] = {}
@@ -397,7 +372,8 @@ class Recording:
         for key in _STATE_SCALARS:
             cols[key] = np.array([r.get(key, math.nan) for r in rows], dtype=float)
         cols["lambda_vec"] = cols.pop("lambda")
-        return StateArrays(**cols)
+        first = int(round(cols["t"][0] * self.rate_hz)) if n else 0
+        return SampleBlock(first=first, **cols)
 
 
 def list_recordings(folder: Path | str) -> list[RecordingSummary]:
