@@ -166,3 +166,17 @@ def test_columns_attachment_equals_the_state_messages(recorded, tmp_path):
     n = part["t"].size
     assert 0 < n < len(state)
     np.testing.assert_array_equal(part["x_actual"], state.x_actual[:n])
+
+
+def test_trials_of_different_length_are_aligned_on_path_progress(recorded, tmp_path):
+    from tests.recording.conftest import record
+
+    result, _ = recorded
+    longer = record(tmp_path, "pid", 4.0)
+    comparison = compare_recordings(longer.recording, result.recording)
+    assert comparison.aligned_on == "progress"
+    for side in ("a", "b"):
+        x = comparison.series[side]["x"]
+        assert x[0] == 0.0 and x[-1] == pytest.approx(1.0, abs=1e-3)
+    same = compare_recordings(result.recording, result.recording)
+    assert same.aligned_on == "time" and same.series["a"]["x"][-1] == pytest.approx(2.999)
