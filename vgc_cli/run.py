@@ -5,25 +5,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from vgc_core import (
-    CirclePath,
-    Controller,
-    InvalidParameter,
-    LinePath,
-    PIDGains,
-    RecordingWriteError,
-    ServoSettings,
-    Simulator,
-    StepPath,
-    VGGains,
-    default_path,
-    load_waypoints_csv,
-    run_trial,
-)
+from vgc_core import InvalidParameter, RecordingWriteError, Simulator, load_waypoints_csv, run_trial
 from vgc_core.controllers import ERROR_SOURCES
-from vgc_core.defaults import DEFAULT_DURATION_S, paper_gains
-from vgc_core.paths import PATH_KINDS, Path
+from vgc_core.paths import PATH_KINDS
 from vgc_core.sensitivity import direction_vector
+from vgc_core.spec import TrialSpec
 
 from .output import fail, print_json
 from .progress import ProgressBar
@@ -86,75 +72,37 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=execute)
 
 
-def build_path(args: argparse.Namespace) -> Path:
-    """The path the options describe (InvalidParameter on bad values)."""
-    kind = args.path
-    if args.waypoints and kind != "waypoints":
+def build_spec(args: argparse.Namespace) -> TrialSpec:
+    """The trial the options describe (InvalidParameter on bad values)."""
+    if args.waypoints and args.path != "waypoints":
         raise InvalidParameter("--waypoints", args.waypoints, "only with --path waypoints")
-    if kind == "waypoints":
-        if not args.waypoints:
-            raise InvalidParameter("--waypoints", None, "a CSV file with --path waypoints")
-        return load_waypoints_csv(args.waypoints)
-    if args.end is not None and kind != "line":
-        raise InvalidParameter("--end", args.end, "only with --path line")
-    if args.radius is not None and kind != "circle":
-        raise InvalidParameter("--radius", args.radius, "only with --path circle")
-    if args.start is not None and kind == "spiral":
-        raise InvalidParameter(
-            "--start", args.start, "step, line or circle (the spiral solves its own)"
-        )
-    if kind == "step":
-        move = direction_vector(args.step_direction) * args.step_distance
-        base = StepPath()
-        return StepPath(start=tuple(args.start or base.start), displacement_m=tuple(move))
-    if kind == "line":
-        base = LinePath()
-        return LinePath(start=tuple(args.start or base.start), end=tuple(args.end or base.end))
-    if kind == "circle":
-        base = CirclePath()
-        return CirclePath(
-            start=tuple(args.start or base.start),
-            radius_m=base.radius_m if args.radius is None else args.radius,
-        )
-    return default_path(kind)
+    if args.path == "waypoints" and not args.waypoints:
+        raise InvalidParameter("--waypoints", None, "a CSV file with --path waypoints")
+    points = times = None
+    if args.waypoints:
+        loaded = load_waypoints_csv(args.waypoints)
+        points, times = loaded.points_m, loaded.times_s
+    displacement = None
+    if args.path == "step":
+        displacement = tuple(direction_vector(args.step_direction) * args.step_distance)
+    return TrialSpec(
+        path=args.path, controller=args.controller, kp=args.kp, ki=args.ki, kd=args.kd,
+        k1=args.k1, k2=args.k2, duration_s=args.duration, rate_hz=args.rate,
+        error_source=args.error_source, start=_tuple(args.start), end=_tuple(args.end),
+        radius_m=args.radius, displacement_m=displacement, points_m=points, times_s=times,
+    )  # fmt: skip
 
 
-def build_controller(args: argparse.Namespace) -> Controller:
-    """PID or VG gains from the options, defaulting to the paper's for the path."""
-    paper = paper_gains(args.path, args.controller)
-    settings = ServoSettings(error_source=args.error_source)
-    if args.controller == "pid":
-        for flag in ("k1", "k2"):
-            if getattr(args, flag) is not None:
-                raise InvalidParameter(
-                    f"--{flag}", getattr(args, flag), "VG only; use --kp/--kd with pid"
-                )
-        assert isinstance(paper, PIDGains)
-        gains: PIDGains | VGGains = PIDGains(
-            kp=_pick(args.kp, paper.kp), ki=_pick(args.ki, paper.ki), kd=_pick(args.kd, paper.kd)
-        )
-    else:
-        for flag in ("kp", "kd"):
-            if getattr(args, flag) is not None:
-                raise InvalidParameter(
-                    f"--{flag}", getattr(args, flag), "PID only; use --k1/--k2 with vg"
-                )
-        assert isinstance(paper, VGGains)
-        gains = VGGains(
-            k1=_pick(args.k1, paper.k1), ki=_pick(args.ki, paper.ki), k2=_pick(args.k2, paper.k2)
-        )
-    return Controller(gains, settings)
-
-
-def _pick(value: float | None, default: float) -> float:
-    return default if value is None else value
+def _tuple(values: list[float] | None) -> tuple[float, ...] | None:
+    return None if values is None else tuple(values)
 
 
 def execute(args: argparse.Namespace) -> int:
     try:
-        path = build_path(args)
-        controller = build_controller(args)
-        duration = args.duration if args.duration is not None else DEFAULT_DURATION_S[args.path]
+        spec = build_spec(args)
+        path = spec.build_path()
+        controller = spec.build_controller()
+        duration = spec.duration
         backend = Simulator()
     except InvalidParameter as err:
         return fail(_as_flag(str(err)))
@@ -184,13 +132,16 @@ def execute(args: argparse.Namespace) -> int:
     return EXIT_OK if result.status == "completed" else EXIT_ABORTED
 
 
-_FLAG_NAMES = {"rate_hz": "--rate", "duration_s": "--duration", "radius_m": "--radius"}
+_FLAG_NAMES = {
+    "rate_hz": "--rate", "duration_s": "--duration", "radius_m": "--radius", "kp": "--kp",
+    "kd": "--kd", "k1": "--k1", "k2": "--k2", "ki": "--ki", "end": "--end", "start": "--start",
+}  # fmt: skip
 
 
 def _as_flag(message: str) -> str:
     for name, flag in _FLAG_NAMES.items():
         message = message.replace(f"{name} = ", f"{flag} = ")
-    return message
+    return message.replace("use k1/k2", "use --k1/--k2").replace("use kp/kd", "use --kp/--kd")
 
 
 def _print_summary(result) -> None:
