@@ -1,0 +1,44 @@
+"""``create_app(settings)``: the FastAPI app of `vgc serve`."""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+
+import vgc_core
+
+from . import errors
+from .routers import analysis, health, recordings, telemetry, trials
+from .settings import Settings
+from .telemetry import TelemetryHub
+from .trials import TrialManager
+
+__all__ = ["create_app"]
+
+
+def create_app(settings: Settings) -> FastAPI:
+    """The app with its routers, error handlers and a lifespan that starts the trial
+    manager and, on shutdown, aborts a running trial so that its recording is closed."""
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        app.state.hub.bind(asyncio.get_running_loop())
+        yield
+        await asyncio.to_thread(app.state.manager.shutdown)
+
+    app = FastAPI(
+        title="vgc-lab",
+        version=vgc_core.__version__,
+        description="Run, record and compare variable-gain control trials on a continuum robot.",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.hub = TelemetryHub()
+    app.state.manager = TrialManager(settings, app.state.hub)
+    errors.install(app)
+    for module in (health, trials, recordings, analysis, telemetry):
+        app.include_router(module.router)
+    return app

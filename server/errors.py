@@ -1,0 +1,104 @@
+"""Domain errors to HTTP: every error body is ``{"error": code, "message": sentence}``.
+
+Handlers raise vgc_core errors (or ``TrialConflict``); this module maps each class to
+a status code, so routes never build error responses by hand and never answer 500 for
+bad input.
+"""
+
+from __future__ import annotations
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel
+
+from vgc_core import (
+    InvalidParameter,
+    NotARecording,
+    RecordingWriteError,
+    UnknownRecording,
+    UnreachablePath,
+    VgcError,
+)
+
+__all__ = ["ErrorBody", "TrialConflict", "UnknownTrial", "Unauthorized", "install", "ERRORS"]
+
+
+class ErrorBody(BaseModel):
+    """The body of every 4xx/5xx answer."""
+
+    error: str
+    """A stable code: invalid_parameter, unreachable_path, trial_running, ..."""
+    message: str
+    """A sentence saying what was wrong and what is allowed."""
+    trial_id: str | None = None
+    """For trial_running: the trial that is running."""
+
+
+class TrialConflict(VgcError):
+    code = "trial_running"
+
+    def __init__(self, trial_id: str) -> None:
+        self.trial_id = trial_id
+        super().__init__(f"trial {trial_id} is running: stop it first (one trial at a time)")
+
+
+class UnknownTrial(VgcError, LookupError):
+    code = "unknown_trial"
+
+
+class Unauthorized(VgcError):
+    code = "unauthorized"
+
+
+ERRORS: dict[type[VgcError], int] = {
+    InvalidParameter: 422,
+    UnreachablePath: 422,
+    NotARecording: 422,
+    UnknownRecording: 404,
+    UnknownTrial: 404,
+    TrialConflict: 409,
+    Unauthorized: 401,
+    RecordingWriteError: 507,
+}
+"""Status code of each error class (the most specific class wins)."""
+
+
+def _status(err: VgcError) -> int:
+    for cls in type(err).__mro__:
+        if cls in ERRORS:
+            return ERRORS[cls]
+    return 400
+
+
+def _body(err: VgcError) -> dict[str, object]:
+    body = {"error": err.code, "message": str(err)}
+    if isinstance(err, TrialConflict):
+        body["trial_id"] = err.trial_id
+    return body
+
+
+def _validation_message(exc: RequestValidationError) -> str:
+    parts = []
+    for e in exc.errors():
+        loc = ".".join(str(p) for p in e.get("loc", ()) if p != "body")
+        if e.get("type") == "json_invalid":
+            return "the request body is not valid JSON: " + str(e.get("ctx", {}).get("error", ""))
+        value = e.get("input")
+        shown = "" if value is None or isinstance(value, dict) else f" = {value!r}"
+        parts.append(f"{loc or 'body'}{shown} is not allowed: {e.get('msg', 'invalid')}")
+    return "; ".join(parts) or "the request is not valid"
+
+
+def install(app: FastAPI) -> None:
+    """Register the exception handlers on ``app``."""
+
+    @app.exception_handler(VgcError)
+    async def _vgc(request: Request, exc: VgcError) -> JSONResponse:
+        return JSONResponse(_body(exc), status_code=_status(exc))
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
+        return JSONResponse(
+            {"error": "invalid_request", "message": _validation_message(exc)}, status_code=422
+        )

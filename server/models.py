@@ -1,0 +1,149 @@
+"""Pydantic models of the REST API, named by role (TrialCreate, TrialPublic, ...)."""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+
+__all__ = [
+    "Finite", "GainsIn", "PathIn", "TrialCreate", "TrialPublic", "ResultPublic",
+    "RecordingPublic", "RobotPublic", "HealthPublic", "SensitivityPublic", "WorkspacePublic",
+]  # fmt: skip
+
+
+def _finite(value: float) -> float:
+    if not math.isfinite(value):
+        raise ValueError("must be a finite number (not NaN or infinity)")
+    return value
+
+
+Finite = Annotated[float, AfterValidator(_finite)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class PathIn(_Strict):
+    """The desired path; leave fields out for the paper's version of the path."""
+
+    kind: Literal["step", "line", "circle", "spiral", "waypoints"] = "circle"
+    start: list[Finite] | None = Field(
+        None,
+        min_length=4,
+        max_length=4,
+        description="start configuration, rad (step, line, circle)",
+    )
+    end: list[Finite] | None = Field(None, min_length=4, max_length=4, description="line end, rad")
+    radius_m: Finite | None = Field(None, description="circle radius, m")
+    displacement_m: list[Finite] | None = Field(None, min_length=3, max_length=3,
+                                                description="step move, m")  # fmt: skip
+    points_m: list[Annotated[list[Finite], Field(min_length=3, max_length=3)]] | None = Field(
+        None, min_length=2, max_length=100_000, description="waypoints, m"
+    )
+    times_s: list[Finite] | None = Field(None, description="waypoint times, s")
+
+
+class GainsIn(_Strict):
+    """Gains; leave out any to get the paper's (Table 2) for the path."""
+
+    kp: Finite | None = None
+    ki: Finite | None = None
+    kd: Finite | None = None
+    k1: Finite | None = None
+    k2: Finite | None = None
+
+
+class TrialCreate(_Strict):
+    """A trial to run: the same options as `vgc run`."""
+
+    path: PathIn = PathIn()
+    controller: Literal["pid", "vg"] = "vg"
+    gains: GainsIn = GainsIn()
+    duration_s: Finite | None = Field(None, description="trial length, s (default per path)")
+    rate_hz: Finite = Field(1000.0, description="control rate, Hz")
+    error_source: Literal["encoder", "task"] = "encoder"
+    record: bool = True
+
+
+class ResultPublic(BaseModel):
+    """How a finished trial went (the same object `vgc run --json` prints)."""
+
+    status: str
+    reason: str
+    steps: int
+    duration_s: float
+    mean_S: float | None
+    rms_error_m: float | None
+    max_error_m: float | None
+    lambda_norm: dict[str, float] | None
+    kp: dict[str, float] | None
+    kd: dict[str, float] | None
+    controller: dict[str, object]
+    path: dict[str, object]
+    backend: str
+    rate_hz: float
+    recording: str | None
+
+
+class TrialPublic(BaseModel):
+    """A trial as the API shows it."""
+
+    id: str
+    status: Literal[
+        "planning", "running", "stopping", "completed", "stopped", "aborted", "rejected"
+    ]
+    progress: float
+    """Fraction of the planned steps done (0..1)."""
+    created_at: str
+    spec: dict[str, object]
+    recording: str | None
+    """File name of its recording in the recordings folder."""
+    result: ResultPublic | None
+
+
+class RecordingPublic(BaseModel):
+    name: str
+    start_time: str
+    duration_s: float | None
+    backend: str
+    controller: str
+    path_kind: str
+    mean_S: float | None
+    status: str
+    steps: int | None
+    size_bytes: int
+    problem: str | None
+
+
+class RobotPublic(BaseModel):
+    backend: str
+    geometry: dict[str, object]
+    description: dict[str, object]
+    state: Literal["idle", "running"]
+    config: list[float]
+    """Current configuration, rad."""
+    trial_id: str | None
+
+
+class HealthPublic(BaseModel):
+    status: Literal["ok"]
+    version: str
+    backend: str
+
+
+class SensitivityPublic(BaseModel):
+    config: list[float]
+    direction: list[float]
+    lambda_: list[float] = Field(alias="lambda")
+    lambda_norm: float
+
+    model_config = ConfigDict(populate_by_name=True)
+
+
+class WorkspacePublic(BaseModel):
+    direction: list[float]
+    tips: list[list[float]]
+    lambda_norm: list[float]

@@ -1,0 +1,1 @@
+"""One router per resource; handlers translate HTTP and the trial manager decides."""

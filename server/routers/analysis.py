@@ -1,0 +1,68 @@
+"""Analysis: compare two recordings (JSON and PNG), sensitivity, workspace map."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, Query, Request
+from fastapi.responses import Response
+
+from vgc_core import InvalidParameter, velocity_sensitivity, workspace_map
+from vgc_core.recording import compare_recordings, comparison_figure, resolve_recording
+
+from ..errors import ErrorBody
+from ..models import SensitivityPublic, WorkspacePublic
+
+router = APIRouter(prefix="/api", tags=["analysis"])
+_ERR = {404: {"model": ErrorBody}, 422: {"model": ErrorBody}}
+
+
+def _pair(request: Request, a: str, b: str):
+    folder = request.app.state.settings.recordings
+    return compare_recordings(resolve_recording(folder, a), resolve_recording(folder, b))
+
+
+@router.get("/compare", responses=_ERR)
+def compare(request: Request, a: str, b: str) -> dict[str, object]:
+    """B against A: what `vgc compare A B --json` prints."""
+    try:
+        return _pair(request, a, b).to_dict()
+    except ValueError as err:
+        raise InvalidParameter("b", b, str(err)) from err
+
+
+@router.get("/compare.png", response_class=Response, responses=_ERR)
+def compare_png(request: Request, a: str, b: str) -> Response:
+    """The comparison figure (the paper's Fig. 8/9/11 layout) as PNG."""
+    comparison = _pair(request, a, b)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = comparison_figure(comparison, Path(tmp) / "compare.png")
+        return Response(out.read_bytes(), media_type="image/png")
+
+
+@router.get("/sensitivity", response_model=SensitivityPublic, responses=_ERR)
+def sensitivity(
+    request: Request,
+    config: Annotated[list[float], Query(description="alpha1, beta1, alpha2, beta2 in rad")],
+    direction: str = "x",
+) -> dict[str, object]:
+    """Lambda (Eq. 8) at a configuration for a moving direction (x, y, z or dx,dy,dz)."""
+    s = velocity_sensitivity(request.app.state.manager.backend.geometry, config, direction)
+    return {"config": config, "direction": s.direction.tolist(), "lambda": s.vector.tolist(),
+            "lambda_norm": s.norm}  # fmt: skip
+
+
+@router.get("/workspace", response_model=WorkspacePublic, responses=_ERR)
+def workspace(
+    request: Request,
+    direction: str = "x",
+    points: Annotated[int, Query(ge=2, le=41)] = 9,
+    plane: Literal["xz", "yz", "all"] = "xz",
+) -> dict[str, object]:
+    """|Lambda| over a grid of configurations (the paper's Fig. 3)."""
+    m = workspace_map(request.app.state.manager.backend.geometry, direction, points,
+                      plane=None if plane == "all" else plane)  # fmt: skip
+    return {"direction": m.direction.tolist(), "tips": m.tips.tolist(),
+            "lambda_norm": m.lambda_norm.tolist()}  # fmt: skip

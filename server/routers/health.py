@@ -1,0 +1,34 @@
+"""GET /api/health and /api/robot."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request
+
+import vgc_core
+
+from ..models import HealthPublic, RobotPublic
+
+router = APIRouter(prefix="/api", tags=["robot"])
+
+
+@router.get("/health", response_model=HealthPublic)
+def health(request: Request) -> dict[str, object]:
+    """The server is up (used by the Docker healthcheck and the tests)."""
+    return {"status": "ok", "version": vgc_core.__version__,
+            "backend": request.app.state.settings.backend}  # fmt: skip
+
+
+@router.get("/robot", response_model=RobotPublic)
+def robot(request: Request) -> dict[str, object]:
+    """The robot: geometry, backend description and whether a trial is running."""
+    manager = request.app.state.manager
+    current = manager.current
+    backend = manager.backend
+    return {
+        "backend": backend.name,
+        "geometry": backend.geometry.to_dict(),
+        "description": backend.describe(),
+        "state": "running" if current else "idle",
+        "config": backend.state[:4].tolist(),
+        "trial_id": current.id if current else None,
+    }

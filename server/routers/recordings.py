@@ -1,0 +1,57 @@
+"""Recordings: list, summary and metadata, download, delete."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Depends, Request
+from fastapi.responses import FileResponse
+
+from vgc_core.recording import Recording, list_recordings, resolve_recording
+
+from ..errors import ErrorBody, TrialConflict
+from ..models import RecordingPublic
+from ..security import require_token
+
+router = APIRouter(prefix="/api/recordings", tags=["recordings"])
+_404 = {404: {"model": ErrorBody, "description": "no such recording, or an unsafe name"}}
+
+
+def _public(summary) -> dict[str, object]:
+    d = summary.to_dict()
+    d.pop("path", None)
+    return d
+
+
+@router.get("", response_model=list[RecordingPublic])
+def recordings(request: Request) -> list[dict[str, object]]:
+    """Every recording in the recordings folder with its summary, newest first."""
+    return [_public(s) for s in list_recordings(request.app.state.settings.recordings)]
+
+
+@router.get("/{name}", responses=_404)
+def recording(name: str, request: Request) -> dict[str, object]:
+    """One recording's summary, its `trial` metadata and its `trial_end` record."""
+    path = resolve_recording(request.app.state.settings.recordings, name)
+    with Recording.open(path) as rec:
+        return {"summary": _public(rec.summary()), "metadata": rec.metadata, "end": rec.end}
+
+
+@router.get("/{name}/download", response_class=FileResponse, responses=_404)
+def download(name: str, request: Request) -> FileResponse:
+    """The MCAP file itself (opens in Foxglove)."""
+    path = resolve_recording(request.app.state.settings.recordings, name)
+    return FileResponse(path, media_type="application/octet-stream", filename=path.name)
+
+
+_DELETE_ERRORS = {**_404, 409: {"model": ErrorBody}, 401: {"model": ErrorBody}}
+
+
+@router.delete(
+    "/{name}", status_code=204, dependencies=[Depends(require_token)], responses=_DELETE_ERRORS
+)
+def delete(name: str, request: Request) -> None:
+    """Delete a recording (not the one of the running trial)."""
+    path = resolve_recording(request.app.state.settings.recordings, name)
+    current = request.app.state.manager.current
+    if current is not None and current.recording == path.name:
+        raise TrialConflict(current.id)
+    path.unlink()

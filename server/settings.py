@@ -1,0 +1,54 @@
+"""Server configuration, built once by `vgc serve` and passed to ``create_app``."""
+
+from __future__ import annotations
+
+import ipaddress
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from vgc_core import InvalidParameter
+
+__all__ = ["Settings", "is_loopback"]
+
+
+def is_loopback(host: str) -> bool:
+    """True for 127.0.0.0/8, ::1 and 'localhost'."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What one `vgc serve` process runs with."""
+
+    host: str = "127.0.0.1"
+    """Address to bind. Anything but loopback needs a token."""
+    port: int = 8000
+    backend: str = "sim"
+    """'sim' (the default) or, later, 'serial'."""
+    recordings: Path = field(default_factory=lambda: Path("recordings"))
+    """Folder every trial is recorded into."""
+    token: str | None = None
+    """When set, every request that moves the robot or changes data must carry it
+    (``Authorization: Bearer <token>`` or ``X-VGC-Token``); read-only views need not."""
+    telemetry_hz: float = 30.0
+    """Default rate of the telemetry WebSocket."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "recordings", Path(self.recordings))
+        if not isinstance(self.port, int) or not 0 <= self.port <= 65535:
+            raise InvalidParameter("port", self.port, "a TCP port from 0 to 65535")
+        if self.backend not in ("sim",):
+            raise InvalidParameter("backend", self.backend, "sim (the serial backend comes later)")
+        if self.token is not None and len(self.token) < 8:
+            raise InvalidParameter("token", "(hidden)", "at least 8 characters")
+        if not is_loopback(self.host) and not self.token:
+            raise InvalidParameter(
+                "host", self.host,
+                "a loopback address (127.0.0.1) unless a --token is set: bound to a network "
+                "the robot must not be movable by anyone who can reach the port",
+            )  # fmt: skip

@@ -1,0 +1,81 @@
+"""A real `vgc serve` on a random loopback port, a fresh one (and folder) per test."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+import pytest
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class Server:
+    url: str
+    port: int
+    recordings: Path
+    proc: subprocess.Popen
+    token: str | None = None
+
+    def client(self, token: str | None = None) -> httpx.Client:
+        headers = {"Authorization": f"Bearer {token}"} if token else {}
+        return httpx.Client(base_url=self.url, headers=headers, timeout=30)
+
+
+def start_server(tmp_path: Path, *extra: str) -> Server:
+    port = free_port()
+    recordings = tmp_path / "recordings"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "vgc_cli", "serve", "--port", str(port), "--recordings",
+         str(recordings), *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f"vgc serve exited: {proc.stdout.read()}")
+        try:
+            if httpx.get(url + "/api/health", timeout=1).status_code == 200:
+                return Server(url, port, recordings, proc)
+        except httpx.HTTPError:
+            time.sleep(0.1)
+    proc.kill()
+    raise RuntimeError("vgc serve did not become healthy in 60 s")
+
+
+def stop_server(server: Server) -> None:
+    server.proc.terminate()
+    try:
+        server.proc.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        server.proc.kill()
+
+
+@pytest.fixture
+def server(tmp_path) -> Iterator[Server]:
+    s = start_server(tmp_path)
+    yield s
+    stop_server(s)
+
+
+def wait_status(client: httpx.Client, trial_id: str, done=("completed", "stopped", "aborted"),
+                timeout: float = 60.0) -> dict:  # fmt: skip
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        trial = client.get(f"/api/trials/{trial_id}").json()
+        if trial["status"] in done:
+            return trial
+        time.sleep(0.05)
+    raise AssertionError(f"trial {trial_id} did not reach {done} in {timeout} s")

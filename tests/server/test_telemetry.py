@@ -1,0 +1,54 @@
+"""The telemetry WebSocket: status, decimated samples, origin check."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+from websockets.exceptions import InvalidStatus
+from websockets.sync.client import connect
+
+from tests.server.conftest import wait_status
+
+
+def test_viewers_get_status_and_samples_at_their_rate(server):
+    ws_url = f"ws://127.0.0.1:{server.port}/api/telemetry"
+    with connect(ws_url + "?rate=20") as slow, connect(ws_url + "?rate=100") as fast:
+        assert json.loads(slow.recv(timeout=10))["type"] == "status"
+        assert json.loads(fast.recv(timeout=10))["type"] == "status"
+        with server.client() as c:
+            trial = c.post("/api/trials", json={"duration_s": 1.0}).json()
+            samples = {"slow": [], "fast": []}
+            statuses = []
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline and len(statuses) < 2:
+                msg = json.loads(slow.recv(timeout=10))
+                if msg["type"] == "sample":
+                    samples["slow"].append(msg)
+                else:
+                    statuses.append(msg["trial"]["status"])
+            wait_status(c, trial["id"])
+        for _ in range(200):
+            try:
+                msg = json.loads(fast.recv(timeout=2))
+            except TimeoutError:
+                break
+            if msg["type"] == "sample":
+                samples["fast"].append(msg)
+    assert statuses[0] == "running" and statuses[-1] == "completed"
+    slow_t = [m["t"] for m in samples["slow"]]
+    fast_t = [m["t"] for m in samples["fast"]]
+    assert 15 <= len(slow_t) <= 22  # 20 Hz over 1 s
+    assert len(fast_t) >= 80  # 100 Hz over 1 s
+    assert min(b - a for a, b in zip(slow_t, slow_t[1:], strict=False)) >= 0.049
+    m = samples["slow"][-1]
+    assert {"x_desired", "x_actual", "lambda_norm", "kp", "kd", "S", "error_m"} <= set(m)
+
+
+def test_foreign_origins_are_refused(server):
+    url = f"ws://127.0.0.1:{server.port}/api/telemetry"
+    with pytest.raises(InvalidStatus), connect(url, origin="http://evil.example") as ws:
+        ws.recv(timeout=5)
+    with connect(url, origin=f"http://127.0.0.1:{server.port}") as ok:
+        assert json.loads(ok.recv(timeout=10))["type"] == "status"

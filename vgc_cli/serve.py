@@ -1,0 +1,43 @@
+"""``vgc serve``: the FastAPI server with the controller (simulation backend by default)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from vgc_core import InvalidParameter
+
+from .output import fail
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("serve", help="start the server (REST API, telemetry)",
+                       description="Start the vgc-lab server on one port.")  # fmt: skip
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8000, help="port (default 8000)")
+    p.add_argument("--backend", default="sim", choices=("sim",), help="robot backend")
+    p.add_argument("--recordings", default="recordings", metavar="DIR", help="recordings folder")
+    p.add_argument("--token", help="required for requests that move the robot or change data")
+    p.set_defaults(handler=execute)
+
+
+def execute(args: argparse.Namespace) -> int:
+    # Imported here: `vgc run` and friends must not pay for the web stack.
+    import uvicorn
+
+    from server.app import create_app
+    from server.settings import Settings
+
+    try:
+        settings = Settings(host=args.host, port=args.port, backend=args.backend,
+                            recordings=args.recordings, token=args.token)  # fmt: skip
+    except InvalidParameter as err:
+        return fail(str(err))
+    shown = "localhost" if settings.host in ("127.0.0.1", "::1") else settings.host
+    sys.stderr.write(
+        f"vgc-lab serving on http://{shown}:{settings.port}/  (API docs: /docs, "
+        f"backend {settings.backend}, recordings in {settings.recordings})\n"
+    )
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="warning",
+                ws="auto")  # fmt: skip
+    return 0
