@@ -11,7 +11,8 @@ from fastapi import FastAPI
 import vgc_core
 
 from . import errors
-from .routers import analysis, health, recordings, telemetry, trials
+from .routers import analysis, health, recordings, telemetry, trials, viser
+from .scene import ArmScene
 from .settings import Settings
 from .telemetry import TelemetryHub
 from .trials import TrialManager
@@ -26,8 +27,13 @@ def create_app(settings: Settings) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         app.state.hub.bind(asyncio.get_running_loop())
+        scene = ArmScene(app.state.manager.backend.geometry) if settings.scene else None
+        app.state.scene = scene
+        app.state.manager.scene = scene
         yield
         await asyncio.to_thread(app.state.manager.shutdown)
+        if scene is not None:
+            await asyncio.to_thread(scene.close)
 
     app = FastAPI(
         title="vgc-lab",
@@ -39,6 +45,6 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.hub = TelemetryHub()
     app.state.manager = TrialManager(settings, app.state.hub)
     errors.install(app)
-    for module in (health, trials, recordings, analysis, telemetry):
+    for module in (health, trials, recordings, analysis, telemetry, viser):
         app.include_router(module.router)
     return app

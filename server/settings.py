@@ -37,6 +37,8 @@ class Settings:
     (``Authorization: Bearer <token>`` or ``X-VGC-Token``); read-only views need not."""
     telemetry_hz: float = 30.0
     """Default rate of the telemetry WebSocket."""
+    scene: bool = True
+    """Run the viser 3-D scene (served under /viser/)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "recordings", Path(self.recordings))

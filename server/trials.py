@@ -83,6 +83,8 @@ class TrialManager:
         self._trials: dict[str, Trial] = {}
         self._ids = itertools.count(1)
         self._current: Trial | None = None
+        self.scene = None
+        """The 3-D scene (ArmScene), set by the app when it runs one."""
 
     # -- queries -------------------------------------------------------------------
     def list(self) -> list[Trial]:
@@ -130,6 +132,9 @@ class TrialManager:
             raise
         self.hub.set_rate(plan.rate_hz)
         loop.subscribe(self.hub)
+        if self.scene is not None:
+            self.scene.start_trial(plan.x_desired, f"{controller.kind.upper()} on the {path.kind}")
+            loop.subscribe(self.scene)
         trial.loop = loop
         trial.status = "running"
         self._trials[trial.id] = trial
@@ -148,6 +153,8 @@ class TrialManager:
             result = _replace(result, recording=trial.recording)
         trial.result = result
         trial.status = result.status
+        if self.scene is not None:
+            self.scene.end_trial(result.status, result.reason)
         self.hub.publish_status(trial.to_public())
 
     def stop(self, trial_id: str) -> Trial:

@@ -18,6 +18,15 @@ def health(request: Request) -> dict[str, object]:
             "backend": request.app.state.settings.backend}  # fmt: skip
 
 
+@router.get("/scene")
+def scene(request: Request) -> dict[str, object]:
+    """The live 3-D scene's state (the page is at /viser/)."""
+    scene = request.app.state.scene
+    if scene is None:
+        return {"enabled": False}
+    return {"enabled": True, "url": "/viser/", **scene.describe()}
+
+
 @router.get("/robot", response_model=RobotPublic)
 def robot(request: Request) -> dict[str, object]:
     """The robot: geometry, backend description and whether a trial is running."""
