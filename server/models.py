@@ -86,6 +86,7 @@ class ResultPublic(BaseModel):
     backend: str
     rate_hz: float
     recording: str | None
+    pacing_ms: dict[str, float] | None = None
 
 
 class TrialPublic(BaseModel):

@@ -34,9 +34,11 @@ def execute(args: argparse.Namespace) -> int:
     except InvalidParameter as err:
         return fail(str(err))
     shown = "localhost" if settings.host in ("127.0.0.1", "::1") else settings.host
+    base = f"http://{shown}:{settings.port}"
     sys.stderr.write(
-        f"vgc-lab serving on http://{shown}:{settings.port}/  (API docs: /docs, "
-        f"backend {settings.backend}, recordings in {settings.recordings})\n"
+        f"vgc-lab on {base}/ (backend {settings.backend}, recordings in {settings.recordings})\n"
+        f"  REST API  {base}/api   (OpenAPI: {base}/docs)\n"
+        f"  3-D scene {base}/viser/\n"
     )
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="warning",
                 ws="auto")  # fmt: skip

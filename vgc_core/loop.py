@@ -15,6 +15,7 @@ the trial "aborted" with the fault's message; whatever was recorded up to it sta
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 import time
@@ -73,6 +74,9 @@ class TrialResult:
     backend: str = ""
     rate_hz: float = 0.0
     recording: str | None = None
+    pacing_ms: dict[str, float] | None = None
+    """Realtime trials: how late blocks started against the wall-clock schedule
+    (p50, p99, max, in ms); None for trials run as fast as possible."""
 
     def to_dict(self) -> dict[str, object]:
         d = asdict(self)
@@ -180,8 +184,11 @@ class ControlLoop:
         stats = _Stats()
         status, reason = "completed", "the plan ran to its end"
         wall0 = time.perf_counter()
+        lateness: list[float] = []
         k = 0
         while k < plan.steps:
+            if self.realtime:
+                lateness.append(time.perf_counter() - (wall0 + k * plan.dt))
             if self._stop.is_set():
                 status, reason = self._stopped_status()
                 break
@@ -215,7 +222,12 @@ class ControlLoop:
                 status, reason = self._stopped_status()
         if status != "completed":
             self.backend.zero_outputs()
-        return self._result(status, reason, stats)
+        result = self._result(status, reason, stats)
+        if lateness:
+            late = np.maximum(np.array(lateness), 0.0) * 1000.0
+            pacing = {q: float(np.percentile(late, v)) for q, v in (("p50", 50), ("p99", 99))}
+            result = dataclasses.replace(result, pacing_ms={**pacing, "max": float(late.max())})
+        return result
 
     def _safety_fault(self, block: SampleBlock) -> str | None:
         """A reason to abort if the arm left the safe envelope in this block."""
