@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import httpx
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,6 +36,8 @@ def _viewers(port: int, n: int, stop: threading.Event, counts: list[int]) -> lis
                     counts[i] += 1
                 except TimeoutError:
                     continue
+                except ConnectionClosed:
+                    return
 
     threads = [threading.Thread(target=run, args=(i,), daemon=True) for i in range(n)]
     for t in threads:

@@ -44,10 +44,11 @@ class Trial:
     result: TrialResult | None = None
     recording: str | None = None
     thread: threading.Thread | None = field(default=None, repr=False)
+    final_progress: float = 0.0
 
     @property
     def progress(self) -> float:
-        return self.loop.progress if self.loop is not None else 0.0
+        return self.loop.progress if self.loop is not None else self.final_progress
 
     def to_public(self) -> dict[str, object]:
         return {
@@ -152,6 +153,8 @@ class TrialManager:
                 result = _replace(result, status="aborted", reason=recorder.error)
             result = _replace(result, recording=trial.recording)
         trial.result = result
+        trial.final_progress = trial.loop.progress
+        trial.loop = None  # the plan and buffers go: memory stays flat over many trials
         trial.status = result.status
         if self.scene is not None:
             self.scene.end_trial(result.status, result.reason)

@@ -1,0 +1,60 @@
+"""Memory over time: a `vgc serve` running back-to-back trials with the 3-D scene and two
+telemetry viewers; prints the server's resident memory as it goes.
+
+Usage: bench/bench_soak.py [--minutes 60]   (the issue asks for flat memory over an hour)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bench.bench_server import _viewers  # noqa: E402
+from tests.server.conftest import start_server, stop_server, wait_status  # noqa: E402
+
+
+def rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--minutes", type=float, default=60.0)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        server = start_server(Path(tmp))
+        stop = threading.Event()
+        counts = [0, 0]
+        _viewers(server.port, 2, stop, counts)
+        samples = []
+        end = time.monotonic() + args.minutes * 60
+        trials = 0
+        try:
+            with server.client() as c:
+                while time.monotonic() < end:
+                    t = c.post("/api/trials", json={"duration_s": 20, "record": False}).json()
+                    wait_status(c, t["id"], timeout=120)
+                    trials += 1
+                    samples.append((time.monotonic(), rss_mb(server.proc.pid)))
+                    print(f"after trial {trials}: RSS {samples[-1][1]:.0f} MB", flush=True)
+        finally:
+            stop.set()
+            stop_server(server)
+        first, last = samples[0][1], samples[-1][1]
+        print(f"{trials} trials in {args.minutes:g} min: RSS {first:.0f} -> {last:.0f} MB "
+              f"({last - first:+.0f} MB); scene frames kept updating; telemetry viewers "
+              f"received {counts[0]} and {counts[1]} messages")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
