@@ -11,6 +11,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from vgc_core import (
     InvalidParameter,
@@ -96,6 +97,22 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(VgcError)
     async def _vgc(request: Request, exc: VgcError) -> JSONResponse:
         return JSONResponse(_body(exc), status_code=_status(exc))
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        message = exc.detail if isinstance(exc.detail, str) else "the request was refused"
+        if exc.status_code == 404 and message == "Not Found":
+            message = f"no such resource: {request.url.path}"
+        return JSONResponse({"error": f"http_{exc.status_code}", "message": message},
+                            status_code=exc.status_code, headers=exc.headers)  # fmt: skip
+
+    @app.exception_handler(Exception)
+    async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+        # A bug, not bad input: still a JSON body, so clients never see a bare 500.
+        return JSONResponse(
+            {"error": "internal_error", "message": f"unexpected {type(exc).__name__}: {exc}"},
+            status_code=500,
+        )
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:

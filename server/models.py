@@ -23,7 +23,8 @@ Finite = Annotated[float, AfterValidator(_finite)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    # No coercion: true is not a duration and "1000" is not a rate.
+    model_config = ConfigDict(extra="forbid", strict=True)
 
 
 class PathIn(_Strict):

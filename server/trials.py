@@ -45,6 +45,8 @@ class Trial:
     recording: str | None = None
     thread: threading.Thread | None = field(default=None, repr=False)
     final_progress: float = 0.0
+    estop_requested: bool = False
+    """An emergency stop arrived while the trial was still being planned."""
 
     @property
     def progress(self) -> float:
@@ -131,12 +133,15 @@ class TrialManager:
                 self._trials.pop(trial.id, None)
                 self._current = None
             raise
+        with self._lock:
+            trial.loop = loop
+            if trial.estop_requested:  # pressed while we were planning: never move
+                loop.abort("emergency stop")
         self.hub.set_rate(plan.rate_hz)
         loop.subscribe(self.hub)
         if self.scene is not None:
             self.scene.start_trial(plan.x_desired, f"{controller.kind.upper()} on the {path.kind}")
             loop.subscribe(self.scene)
-        trial.loop = loop
         trial.status = "running"
         self._trials[trial.id] = trial
         trial.thread = threading.Thread(target=self._run, args=(trial, recorder),
@@ -172,9 +177,13 @@ class TrialManager:
     def emergency_stop(self) -> Trial | None:
         """Zero the motor outputs now and abort the running trial, if any."""
         self.backend.zero_outputs()
-        trial = self.current
-        if trial is not None and trial.loop is not None:
-            trial.loop.abort("emergency stop")
+        with self._lock:
+            trial = self.current
+            if trial is not None:
+                if trial.loop is not None:
+                    trial.loop.abort("emergency stop")
+                else:
+                    trial.estop_requested = True
         return trial
 
     def wait(self, trial_id: str, timeout: float | None = None) -> Trial:

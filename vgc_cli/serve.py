@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from vgc_core import InvalidParameter
@@ -17,7 +18,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=8000, help="port (default 8000)")
     p.add_argument("--backend", default="sim", choices=("sim",), help="robot backend")
     p.add_argument("--recordings", default="recordings", metavar="DIR", help="recordings folder")
-    p.add_argument("--token", help="required for requests that move the robot or change data")
+    p.add_argument(
+        "--token", default=os.environ.get("VGC_TOKEN") or None,
+        help="required for requests that move the robot or change data (default: $VGC_TOKEN)",
+    )  # fmt: skip
     p.set_defaults(handler=execute)
 
 

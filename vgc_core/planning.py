@@ -38,6 +38,8 @@ __all__ = ["Limits", "TrialPlan", "plan_trial", "solve_start_config", "RATE_RANG
 
 RATE_RANGE_HZ = (10.0, 10000.0)
 DURATION_MAX_S = 3600.0
+MAX_STEPS = 2_000_000
+"""Largest plan (about 33 minutes at 1 kHz, about 0.5 GB of planned arrays)."""
 
 
 @dataclass(frozen=True)
@@ -142,6 +144,12 @@ def _check_rate_duration(rate_hz: float, duration_s: float) -> None:
         raise InvalidParameter("duration_s", duration_s, f"a duration in (0, {DURATION_MAX_S:g}] s")
     if duration_s * rate_hz < 2:
         raise InvalidParameter("duration_s", duration_s, "at least two control periods")
+    if duration_s * rate_hz > MAX_STEPS:
+        raise InvalidParameter(
+            "duration_s", duration_s,
+            f"at most {MAX_STEPS:,} control steps in one trial ({MAX_STEPS / rate_hz:,.0f} s "
+            f"at {rate_hz:g} Hz); the plan is held in memory",
+        )  # fmt: skip
 
 
 def _nearest_gap(geometry: Geometry, point: np.ndarray) -> float:

@@ -181,8 +181,10 @@ def direction_vector(direction: object) -> np.ndarray:
         values = direction
     arr = np.asarray(values, dtype=float)
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise InvalidParameter("direction", direction, "three finite numbers dx, dy, dz")
+        raise InvalidParameter("direction", str(direction), "three finite numbers dx, dy, dz")
     norm = float(np.linalg.norm(arr))
+    if not math.isfinite(norm) or norm > 1e100:
+        raise InvalidParameter("direction", direction, "a vector of moderate size (|d| < 1e100)")
     if norm < 1e-12:
         raise InvalidParameter("direction", direction, "a non-zero vector")
     return arr / norm

@@ -27,10 +27,7 @@ def _pair(request: Request, a: str, b: str):
 @router.get("/compare", responses=_ERR)
 def compare(request: Request, a: str, b: str) -> dict[str, object]:
     """B against A: what `vgc compare A B --json` prints."""
-    try:
-        return _pair(request, a, b).to_dict()
-    except ValueError as err:
-        raise InvalidParameter("b", b, str(err)) from err
+    return _pair(request, a, b).to_dict()
 
 
 @router.get("/compare.png", response_class=Response, responses=_ERR)
@@ -62,6 +59,11 @@ def workspace(
     plane: Literal["xz", "yz", "all"] = "xz",
 ) -> dict[str, object]:
     """|Lambda| over a grid of configurations (the paper's Fig. 3)."""
+    count = points**4 if plane == "all" else points**2
+    if count > 200_000:
+        raise InvalidParameter(
+            "points", points, "at most 21 with plane=all (200,000 configurations)"
+        )
     m = workspace_map(request.app.state.manager.backend.geometry, direction, points,
                       plane=None if plane == "all" else plane)  # fmt: skip
     return {"direction": m.direction.tolist(), "tips": m.tips.tolist(),

@@ -36,16 +36,17 @@ class Server:
 def start_server(tmp_path: Path, *extra: str) -> Server:
     port = free_port()
     recordings = tmp_path / "recordings"
+    log = open(tmp_path / f"serve-{port}.log", "w")  # noqa: SIM115 - read by the error path
     proc = subprocess.Popen(
         [sys.executable, "-m", "vgc_cli", "serve", "--port", str(port), "--recordings",
          str(recordings), *extra],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        stdout=log, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         if proc.poll() is not None:
-            raise RuntimeError(f"vgc serve exited: {proc.stdout.read()}")
+            raise RuntimeError(f"vgc serve exited: {Path(log.name).read_text()}")
         try:
             if httpx.get(url + "/api/health", timeout=1).status_code == 200:
                 return Server(url, port, recordings, proc)

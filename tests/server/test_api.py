@@ -167,3 +167,37 @@ def test_openapi_documents_the_error_bodies(server):
     for code in ("401", "409", "422", "507"):
         assert code in post
     assert "ErrorBody" in json.dumps(spec["components"]["schemas"])
+
+
+def test_damaged_files_and_odd_requests_get_error_bodies_not_500(server):
+    server.recordings.mkdir(parents=True, exist_ok=True)
+    (server.recordings / "short.mcap").write_bytes(b"\x89MCAP0\r\n")  # the magic and nothing
+    with server.client() as c:
+        t = c.post("/api/trials", json={"duration_s": 0.5}).json()
+        wait_status(c, t["id"])
+        good = t["recording"]
+        full = (server.recordings / good).read_bytes()
+        (server.recordings / "cut.mcap").write_bytes(full[:3000])
+        listed = {r["name"]: r["status"] for r in c.get("/api/recordings").json()}
+        assert listed[good] == "completed" and "short.mcap" in listed
+        for a, b in ((good, "cut.mcap"), ("cut.mcap", good), ("short.mcap", good)):
+            for route in ("/api/compare", "/api/compare.png"):
+                r = c.get(route, params={"a": a, "b": b})
+                assert r.status_code == 422, (route, a, b, r.text)
+                bad = b if a == good else a
+                assert bad in r.json()["message"]
+        odd = [
+            c.post("/api/trials", content=b"\xff", headers={"content-type": "application/json"}),
+            c.get("/api/recordings/a%2Fb"),
+            c.get("/api/no-such-route"),
+            c.post("/api/trials", json={"duration_s": True}),
+            c.post("/api/trials", json={"rate_hz": "1000"}),
+            c.get("/api/sensitivity", params={"config": [0] * 4, "direction": "1e308,1e308,0"}),
+            c.get("/api/workspace", params={"points": 41, "plane": "all"}),
+            c.post("/api/trials", json={"duration_s": 3600, "rate_hz": 10000}),
+        ]
+        for r in odd:
+            assert 400 <= r.status_code < 500, r.text
+            body = r.json()
+            assert set(body) >= {"error", "message"}, body
+        assert c.get("/api/robot").json()["state"] == "idle"

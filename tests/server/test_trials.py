@@ -39,3 +39,21 @@ def test_bad_trials_are_refused_before_anything_moves(tmp_path):
     assert list(tmp_path.glob("*.mcap")) == []
     with pytest.raises(UnknownTrial):
         manager.get("nope")
+
+
+def test_emergency_stop_during_planning_keeps_the_robot_still(tmp_path):
+    import threading
+
+    manager = TrialManager(Settings(recordings=tmp_path, scene=False), TelemetryHub())
+    spec = TrialSpec(path="circle", duration_s=120.0, rate_hz=5000.0)  # seconds to plan
+    started: list = []
+    worker = threading.Thread(target=lambda: started.append(manager.start(spec)))
+    worker.start()
+    while manager.current is None:
+        pass
+    assert manager.current.status == "planning"
+    assert manager.emergency_stop() is manager.current
+    worker.join(120)
+    trial = manager.wait(started[0].id, 60)
+    assert trial.status == "aborted" and trial.result.reason == "emergency stop"
+    assert trial.result.steps == 0

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import NotARecording
 from ..fluctuation import WINDOW, fluctuation_index, sample_stride
 from ..loop import Range
 from .reader import Recording
@@ -71,7 +72,7 @@ class Comparison:
 def _stats(rec: Recording, cols: dict[str, np.ndarray]) -> tuple[TrialStats, dict[str, np.ndarray]]:
     steps = int(cols["t"].size)
     if steps == 0:
-        raise ValueError(f"{rec.path.name} has no recorded control steps to compare")
+        raise NotARecording(f"{rec.path.name} has no recorded control steps to compare")
     dt = 1.0 / rec.rate_hz
     stride = sample_stride(dt, rec.sample_period_s)
     err = cols["x_actual"] - cols["x_desired"]

@@ -213,7 +213,7 @@ class Recording:
                 rec._file, rec._reader = f, reader
             else:
                 f.close()
-        except (McapError, ValueError, struct.error, EOFError):
+        except (McapError, ValueError, struct.error, EOFError, OSError):
             f.close()
             summary = None
         if summary is None:
