@@ -23,7 +23,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from . import geometry as _g
 from ._linalg import mm3, mm3_add, sym3_eig
@@ -267,25 +267,18 @@ def _fk_point(psi, g, tip, jx, work_P, work_dP, work_aP, R, dR, Rd, Rdd, q):
             jx[i, c] = work_dP[t, i, c]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _tip_batch(psis, g, tips, jxs):
-    n = int(g[_g.G_PLATFORMS])
-    for b in prange(psis.shape[0]):
-        frames = 2 * n + 1  # allocated here: see simulator._batch on prange and tuples
-        R, P = np.zeros((frames, 3, 3)), np.zeros((frames + 1, 3))
-        dP, aP = np.zeros((frames + 1, 3, 4)), np.zeros((frames + 1, 3))
-        dR, Rd, Rdd = (
-            np.zeros((frames, 4, 3, 3)),
-            np.zeros((frames, 3, 3)),
-            np.zeros((frames, 3, 3)),
-        )
-        q = np.zeros((2, 8, 3, 3))
+    # Serial on purpose: numba's prange hoists scratch allocations out of the loop, and
+    # threads sharing them gave wrong results; serial costs about 1 us a configuration.
+    R, P, dP, aP, dR, Rd, Rdd, q = _chain_scratch(int(g[_g.G_PLATFORMS]))
+    for b in range(psis.shape[0]):
         _fk_point(psis[b], g, tips[b], jxs[b], P, dP, aP, R, dR, Rd, Rdd, q)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _rods_batch(psis, g, lengths, jacs):
-    for b in prange(psis.shape[0]):
+    for b in range(psis.shape[0]):
         _rods(psis[b], g, lengths[b], jacs[b])
 
 

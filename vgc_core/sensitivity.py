@@ -18,12 +18,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ._linalg import sym3_eig
 from .errors import InvalidParameter
 from .geometry import CONFIG_DIM, RODS, Geometry
-from .kinematics import ChainWork, _chain, _config, _configs, _rods
+from .kinematics import ChainWork, _chain, _chain_scratch, _config, _configs, _rods
 
 __all__ = [
     "Sensitivity",
@@ -117,25 +117,17 @@ def _sensitivity(jx, jl, direction, lam_out):
     return norm
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _sensitivity_batch(psis, g, directions, norms, tips):
-    n = int(g[0])
-    for b in prange(psis.shape[0]):
-        frames = 2 * n + 1  # allocated here: see simulator._batch on prange and tuples
-        R, P = np.zeros((frames, 3, 3)), np.zeros((frames + 1, 3))
-        dP, aP = np.zeros((frames + 1, 3, 4)), np.zeros((frames + 1, 3))
-        dR, Rd, Rdd = (
-            np.zeros((frames, 4, 3, 3)),
-            np.zeros((frames, 3, 3)),
-            np.zeros((frames, 3, 3)),
-        )
-        q = np.zeros((2, 8, 3, 3))
+    # Serial on purpose: see kinematics._tip_batch.
+    R, P, dP, aP, dR, Rd, Rdd, q = _chain_scratch(int(g[0]))
+    length = np.zeros(6)
+    jl = np.zeros((6, 4))
+    lam = np.zeros(3)
+    t = P.shape[0] - 1
+    for b in range(psis.shape[0]):
         _chain(psis[b], psis[b], g, False, R, P, dP, aP, dR, Rd, Rdd, q)
-        length = np.zeros(6)
-        jl = np.zeros((6, 4))
         _rods(psis[b], g, length, jl)
-        lam = np.zeros(3)
-        t = P.shape[0] - 1
         for i in range(3):
             tips[b, i] = P[t, i]
         norms[b] = _sensitivity(dP[t], jl, directions[b], lam)

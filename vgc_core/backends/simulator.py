@@ -61,30 +61,33 @@ def _batch(state0, cs, preload, g, d, p, method, substeps, dt, rods_des, tip_des
     """Run one whole trial per controller row of ``cs`` and score it.
 
     scores[b] = (mean S, RMS tracking error, max tracking error, final-state finite).
+    All scratch is allocated before the parallel loop, one slice per run: numba may
+    hoist allocations made inside a prange body and let threads share them.
     """
     steps = rods_des.shape[0]
-    for b in prange(cs.shape[0]):
-        # Allocated here, not by calling dynamics._terms_scratch: inside numba's prange a
-        # tuple of arrays returned by a function gave wrong VG results (a test checks).
-        frames = 2 * int(g[0]) + 1
-        terms = (
-            np.zeros((4, 4)), np.zeros(4), np.zeros(6), np.zeros((6, 4)), np.zeros(3),
-            np.zeros((3, 4)), np.zeros((frames, 3, 3)), np.zeros((frames + 1, 3)),
-            np.zeros((frames + 1, 3, 4)), np.zeros((frames + 1, 3)),
-            np.zeros((frames, 4, 3, 3)), np.zeros((frames, 3, 3)), np.zeros((frames, 3, 3)),
-            np.zeros((2, 8, 3, 3)),
-        )  # fmt: skip
-        forces = np.zeros(6)
-        buf = np.zeros((12, 4))
-        mat = np.zeros((3, 4, 4))
-        state = state0.copy()
-        integral = preload.copy()
-        prev_error = np.zeros(6)
-        flags = np.zeros(1)
-        u = np.zeros(6)
-        lam = np.zeros(3)
-        err_buf = np.zeros(16)
-        ring = np.zeros((window, 3))
+    B = cs.shape[0]
+    fr = 2 * int(g[0]) + 1
+    M, bias, rl, rj = np.zeros((B, 4, 4)), np.zeros((B, 4)), np.zeros((B, 6)), np.zeros((B, 6, 4))
+    tp, tj = np.zeros((B, 3)), np.zeros((B, 3, 4))
+    cR, cP, cdP, caP = (np.zeros((B, fr, 3, 3)), np.zeros((B, fr + 1, 3)),
+                        np.zeros((B, fr + 1, 3, 4)), np.zeros((B, fr + 1, 3)))  # fmt: skip
+    cdR, cRd, cRdd, cq = (np.zeros((B, fr, 4, 3, 3)), np.zeros((B, fr, 3, 3)),
+                          np.zeros((B, fr, 3, 3)), np.zeros((B, 2, 8, 3, 3)))  # fmt: skip
+    forces_all, buf_all, mat_all = np.zeros((B, 6)), np.zeros((B, 12, 4)), np.zeros((B, 3, 4, 4))
+    states = np.zeros((B, 8))
+    integrals = np.zeros((B, 6))
+    prev_all, flags_all = np.zeros((B, 6)), np.zeros((B, 1))
+    u_all, lam_all, err_all = np.zeros((B, 6)), np.zeros((B, 3)), np.zeros((B, 16))
+    rings = np.zeros((B, window, 3))
+    for b in range(B):
+        states[b] = state0
+        integrals[b] = preload
+    for b in prange(B):
+        terms = (M[b], bias[b], rl[b], rj[b], tp[b], tj[b], cR[b], cP[b], cdP[b], caP[b],
+                 cdR[b], cRd[b], cRdd[b], cq[b])  # fmt: skip
+        forces, buf, mat = forces_all[b], buf_all[b], mat_all[b]
+        state, integral, prev_error, flags = states[b], integrals[b], prev_all[b], flags_all[b]
+        u, lam, err_buf, ring = u_all[b], lam_all[b], err_all[b], rings[b]
         samples = 0
         s_sum = 0.0
         s_count = 0
