@@ -9,8 +9,11 @@ is one implementation of the physics and one of the control law.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ..controllers import C_KI, Controller, ServoState, _control_law
 from ..dynamics import ArmDynamics, TermsWork, _terms, static_rod_forces
@@ -55,14 +58,15 @@ def _closed_loop(state, c, integral, prev_error, flags, g, d, p, method, substep
         _advance(state, u, g, d, p, dt, substeps, method, terms, forces, buf, mat, True)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True)
 def _batch(state0, cs, preload, g, d, p, method, substeps, dt, rods_des, tip_des, direction,
            stride, window, scores):  # fmt: skip
     """Run one whole trial per controller row of ``cs`` and score it.
 
     scores[b] = (mean S, RMS tracking error, max tracking error, final-state finite).
-    All scratch is allocated before the parallel loop, one slice per run: numba may
-    hoist allocations made inside a prange body and let threads share them.
+    Serial and ``nogil``: ``batch_scores`` runs one call per core on Python threads.
+    (numba's ``prange`` version gave wrong VG scores on a fresh compile in CI while the
+    same code was right elsewhere; plain threads over independent calls cannot.)
     """
     steps = rods_des.shape[0]
     B = cs.shape[0]
@@ -82,7 +86,7 @@ def _batch(state0, cs, preload, g, d, p, method, substeps, dt, rods_des, tip_des
     for b in range(B):
         states[b] = state0
         integrals[b] = preload
-    for b in prange(B):
+    for b in range(B):
         terms = (M[b], bias[b], rl[b], rj[b], tp[b], tj[b], cR[b], cP[b], cdP[b], caP[b],
                  cdR[b], cRd[b], cRdd[b], cq[b])  # fmt: skip
         forces, buf, mat = forces_all[b], buf_all[b], mat_all[b]
@@ -232,7 +236,16 @@ def batch_scores(
     state0 = np.zeros(8)
     state0[:4] = plan.start_config
     scores = np.zeros((len(controllers), 4))
-    _batch(state0, cs, preload, simulator._g, simulator._d, simulator._p, simulator._method,
-           simulator.substeps, plan.dt, plan.rods_desired, plan.x_desired, plan.direction,
-           stride, window, scores)  # fmt: skip
+    workers = max(1, min(os.cpu_count() or 1, len(controllers)))
+    chunks = np.array_split(np.arange(len(controllers)), workers)
+
+    def run(idx: np.ndarray) -> None:
+        part = np.zeros((idx.size, 4))
+        _batch(state0, np.ascontiguousarray(cs[idx]), preload, simulator._g, simulator._d,
+               simulator._p, simulator._method, simulator.substeps, plan.dt, plan.rods_desired,
+               plan.x_desired, plan.direction, stride, window, part)  # fmt: skip
+        scores[idx] = part
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        list(pool.map(run, [c for c in chunks if c.size]))
     return scores
