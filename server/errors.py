@@ -72,8 +72,14 @@ def _status(err: VgcError) -> int:
     return 400
 
 
-def _body(err: VgcError) -> dict[str, object]:
-    body = {"error": err.code, "message": str(err)}
+def _body(err: VgcError, request: Request | None = None) -> dict[str, object]:
+    message = str(err)
+    if request is not None:
+        # Clients see recording names, not where the server keeps them.
+        folder = request.app.state.settings.recordings
+        for prefix in {str(folder.resolve()) + "/", str(folder) + "/"}:
+            message = message.replace(prefix, "")
+    body = {"error": err.code, "message": message}
     if isinstance(err, TrialConflict):
         body["trial_id"] = err.trial_id
     return body
@@ -96,7 +102,7 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(VgcError)
     async def _vgc(request: Request, exc: VgcError) -> JSONResponse:
-        return JSONResponse(_body(exc), status_code=_status(exc))
+        return JSONResponse(_body(exc, request), status_code=_status(exc))
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:

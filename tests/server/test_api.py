@@ -201,3 +201,6 @@ def test_damaged_files_and_odd_requests_get_error_bodies_not_500(server):
             body = r.json()
             assert set(body) >= {"error", "message"}, body
         assert c.get("/api/robot").json()["state"] == "idle"
+        junk = c.get("/api/recordings/short.mcap")
+        assert junk.status_code == 422 and str(server.recordings) not in junk.json()["message"]
+        assert "short.mcap" in junk.json()["message"]
