@@ -172,7 +172,6 @@ class TermsWork:
     def __init__(self, n: int) -> None:
         self._args = _terms_scratch(n)
         self.M, self.bias, self.rod_len, self.rod_jac, self.tip, self.tip_jac = self._args[:6]
-        self.chain = self._args[6:]
 
     def args(self) -> tuple[np.ndarray, ...]:
         return self._args

@@ -26,7 +26,12 @@ class Server:
     port: int
     recordings: Path
     proc: subprocess.Popen
+    log_path: Path
     token: str | None = None
+
+    def log_tail(self, lines: int = 60) -> str:
+        """The server's last output lines (its tracebacks), for failure messages."""
+        return "\n".join(self.log_path.read_text(errors="replace").splitlines()[-lines:])
 
     def client(self, token: str | None = None) -> httpx.Client:
         headers = {"Authorization": f"Bearer {token}"} if token else {}
@@ -49,7 +54,7 @@ def start_server(tmp_path: Path, *extra: str) -> Server:
             raise RuntimeError(f"vgc serve exited: {Path(log.name).read_text()}")
         try:
             if httpx.get(url + "/api/health", timeout=1).status_code == 200:
-                return Server(url, port, recordings, proc)
+                return Server(url, port, recordings, proc, Path(log.name))
         except httpx.HTTPError:
             time.sleep(0.1)
     proc.kill()

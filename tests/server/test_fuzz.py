@@ -22,9 +22,7 @@ from __future__ import annotations
 import json
 import math
 import tempfile
-import threading
 import time
-from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +34,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.configuration import set_hypothesis_home_dir
 
-from tests.server.conftest import Server, start_server, stop_server
+from tests.server.conftest import Server, start_server, stop_server, wait_status
 
 DONE = ("completed", "stopped", "aborted")
 # No example database, and hypothesis's caches outside the repository (not .hypothesis/).
@@ -51,25 +49,6 @@ class Target:
     http: httpx.Client
     recordings: list[str]
     trials: list[str]
-    log: deque[str]
-    """The server's last output lines (its tracebacks), shown when a check fails."""
-
-
-def _drain(proc, log: deque[str]) -> None:
-    """Read the server's output pipe for as long as it runs: undrained, the pipe fills
-    after a few logged tracebacks and the server blocks in its next write, hanging."""
-    for line in proc.stdout:
-        log.append(line.rstrip())
-
-
-def _wait_done(http: httpx.Client, trial_id: str, timeout: float = 30.0) -> dict:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        trial = http.get(f"/api/trials/{trial_id}").json()
-        if trial["status"] in DONE:
-            return trial
-        time.sleep(0.02)
-    raise AssertionError(f"trial {trial_id} still running {timeout} s after the stop")
 
 
 @pytest.fixture(scope="module")
@@ -77,8 +56,6 @@ def target(tmp_path_factory) -> Iterator[Target]:
     """One server for the module, with recordings of three kinds to aim the names at: a
     completed trial, an aborted one and one too short to have a fluctuation index."""
     server = start_server(tmp_path_factory.mktemp("fuzz"))
-    log: deque[str] = deque(maxlen=60)
-    threading.Thread(target=_drain, args=(server.proc, log), daemon=True).start()
     # A fresh connection per request: every example stands alone (uvicorn resets a
     # kept-alive connection after an unhandled error, which would fail the next one).
     http = httpx.Client(base_url=server.url, timeout=30, headers={"Connection": "close"})
@@ -89,11 +66,11 @@ def target(tmp_path_factory) -> Iterator[Target]:
         trial = http.post("/api/trials", json=body).json()
         if estop:
             http.post("/api/estop")
-        made.append(_wait_done(http, trial["id"]))
+        made.append(wait_status(http, trial["id"], timeout=30))
     assert [t["status"] for t in made] == ["completed", "aborted", "completed"]
     assert made[0]["result"]["mean_S"] > 0 and made[2]["result"]["mean_S"] is None
     try:
-        yield Target(server, http, [t["recording"] for t in made], [t["id"] for t in made], log)
+        yield Target(server, http, [t["recording"] for t in made], [t["id"] for t in made])
     finally:
         http.post("/api/estop")
         http.close()
@@ -105,7 +82,7 @@ def check(target: Target, r: httpx.Response) -> None:
     if r.status_code >= 500:
         time.sleep(0.05)  # let the server's traceback reach the log
     where = (f"{r.request.method} {r.request.url} -> {r.status_code}: {r.text[:300]}\n"
-             "server log:\n" + "\n".join(target.log))  # fmt: skip
+             "server log:\n" + target.server.log_tail())  # fmt: skip
     event(f"{r.request.method} {r.request.url.path.split('/')[2]} {r.status_code}")
     assert r.status_code < 500, where
     if r.headers.get("content-type", "").startswith("application/json"):
@@ -266,7 +243,7 @@ def test_post_trials_never_500_and_no_trial_outlives_its_example(target, body):
         stop = target.http.post("/api/estop")
         check(target, stop)
         assert stop.json() is None or stop.json()["id"] == trial["id"]
-        assert _wait_done(target.http, trial["id"])["status"] in DONE
+        assert wait_status(target.http, trial["id"], timeout=30)["status"] in DONE
         assert target.http.get("/api/robot").json()["state"] == "idle"
     else:
         assert r.status_code in (400, 401, 404, 413, 415, 422, 507), r.text
