@@ -24,7 +24,11 @@ from websockets.sync.client import connect
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.bench_sleep_baseline import measure  # noqa: E402
 from tests.server.conftest import free_port, start_server, stop_server, wait_status  # noqa: E402
+
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--no-first-run", "--disable-sync"]  # fmt: skip
 
 
 def _viewers(port: int, n: int, stop: threading.Event, counts: list[int]) -> list[threading.Thread]:
@@ -87,11 +91,9 @@ def rest_latency(server, clients: int, seconds: float) -> tuple[float, float, in
 def browser_fps(server, seconds: float) -> float:
     from playwright.sync_api import sync_playwright
 
-    args = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-            "--disable-component-update", "--no-first-run", "--disable-sync"]  # fmt: skip
     frames = [0]
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=args)
+        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
         page = browser.new_page(viewport={"width": 1280, "height": 800})
 
         def on_ws(ws) -> None:
@@ -115,6 +117,9 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
     seconds = 3.0 if args.quick else 10.0
+    bare = measure(0.01, int(seconds * 100))
+    print(f"machine floor, a bare 10 ms sleep loop in its own process: period error p50 "
+          f"{bare['p50']:.3f} ms, p99 {bare['p99']:.3f} ms, max {bare['max']:.3f} ms")  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         server = start_server(Path(tmp))
@@ -126,6 +131,7 @@ def main() -> None:
                     f"1 kHz trial, {n:2d} telemetry viewers + 3-D scene: block lateness p50 "
                     f"{r['p50']:.3f} ms, p99 {r['p99']:.3f} ms, max {r['max']:.3f} ms"
                     + (f"; each viewer got {r['viewer_msgs_per_s']:.1f} msgs/s" if n else "")
+                    + f" (p99 / machine floor: {r['p99'] / max(bare['p99'], 1e-3):.1f}x)"
                 )
             p50, p99, count = rest_latency(server, 50, seconds / 2)
             print(

@@ -1,7 +1,9 @@
 """Memory over time: a `vgc serve` running back-to-back trials with the 3-D scene and two
 telemetry viewers; prints the server's resident memory as it goes.
 
-Usage: bench/bench_soak.py [--minutes 60]   (the issue asks for flat memory over an hour)
+Usage: bench/bench_soak.py [--minutes 60] [--browser]   (the issue asks for flat memory over
+an hour; --browser keeps headless chromium on /viser/ throughout, so the scene really
+streams to a client)
 """
 
 from __future__ import annotations
@@ -27,15 +29,37 @@ def rss_mb(pid: int) -> float:
     return float("nan")
 
 
+def _browser(url: str, stop: threading.Event, frames: list[int]) -> None:
+    from playwright.sync_api import sync_playwright
+
+    from bench.bench_server import CHROMIUM_ARGS
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1280, "height": 800})
+        page.on(
+            "websocket",
+            lambda ws: ws.on("framereceived", lambda _: frames.__setitem__(0, frames[0] + 1)),
+        )
+        page.goto(f"{url}/viser/")
+        while not stop.is_set():
+            page.wait_for_timeout(1000)
+        browser.close()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--minutes", type=float, default=60.0)
+    parser.add_argument("--browser", action="store_true", help="a chromium tab on /viser/")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         server = start_server(Path(tmp))
         stop = threading.Event()
         counts = [0, 0]
         _viewers(server.port, 2, stop, counts)
+        frames = [0]
+        if args.browser:
+            threading.Thread(target=_browser, args=(server.url, stop, frames), daemon=True).start()
         samples = []
         end = time.monotonic() + args.minutes * 60
         trials = 0
@@ -46,7 +70,8 @@ def main() -> None:
                     wait_status(c, t["id"], timeout=120)
                     trials += 1
                     samples.append((time.monotonic(), rss_mb(server.proc.pid)))
-                    print(f"after trial {trials}: RSS {samples[-1][1]:.0f} MB", flush=True)
+                    print(f"after trial {trials}: RSS {samples[-1][1]:.0f} MB, scene frames to "
+                          f"the browser {frames[0]}", flush=True)  # fmt: skip
         finally:
             stop.set()
             stop_server(server)

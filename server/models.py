@@ -134,6 +134,10 @@ class HealthPublic(BaseModel):
     status: Literal["ok"]
     version: str
     backend: str
+    telemetry_viewers: int
+    """Telemetry WebSockets open now."""
+    telemetry_dropped: int
+    """Telemetry viewers disconnected (close code 1013) for not keeping up."""
 
 
 class SensitivityPublic(BaseModel):

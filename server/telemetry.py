@@ -62,6 +62,8 @@ class TelemetryHub:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._viewers: set[Viewer] = set()
         self._stride = 10
+        self.dropped_total = 0
+        """Viewers dropped for being too slow since the server started."""
         self.status: dict[str, object] = {"type": "status", "trial": None}
 
     def bind(self, loop: asyncio.AbstractEventLoop) -> None:
@@ -113,5 +115,6 @@ class TelemetryHub:
                     viewer.queue.put_nowait(frame)
                 except asyncio.QueueFull:
                     viewer.dropped.set()  # its sender closes the socket
+                    self.dropped_total += 1
                     self._viewers.discard(viewer)
                     break

@@ -10,6 +10,10 @@ from vgc_core import InvalidParameter
 
 from .output import fail
 
+PING_S = 5.0
+"""WebSocket keepalive: ping every PING_S seconds, drop a client that has not answered
+within PING_S more."""
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("serve", help="start the server (REST API, telemetry)",
@@ -22,6 +26,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--token", default=os.environ.get("VGC_TOKEN") or None,
         help="required for requests that move the robot or change data (default: $VGC_TOKEN)",
     )  # fmt: skip
+    p.add_argument(
+        "--no-scene",
+        dest="scene",
+        action="store_false",
+        help="do not run the viser 3-D scene (headless, scripted experiments)",
+    )
     p.set_defaults(handler=execute)
 
 
@@ -34,7 +44,8 @@ def execute(args: argparse.Namespace) -> int:
 
     try:
         settings = Settings(host=args.host, port=args.port, backend=args.backend,
-                            recordings=args.recordings, token=args.token)  # fmt: skip
+                            recordings=args.recordings, token=args.token,
+                            scene=args.scene)  # fmt: skip
     except InvalidParameter as err:
         return fail(str(err))
     shown = "localhost" if settings.host in ("127.0.0.1", "::1") else settings.host
@@ -44,6 +55,9 @@ def execute(args: argparse.Namespace) -> int:
         f"  REST API  {base}/api   (OpenAPI: {base}/docs)\n"
         f"  3-D scene {base}/viser/\n"
     )
+    # A WebSocket client that stops reading (a frozen tab, a stuck script) stops answering
+    # pings: it is dropped after PING_S + PING_S seconds, long before its kernel buffers
+    # fill. Nothing it does can slow the control loop (see server/telemetry.py).
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="warning",
-                ws="auto")  # fmt: skip
+                ws="auto", ws_ping_interval=PING_S, ws_ping_timeout=PING_S)  # fmt: skip
     return 0

@@ -14,8 +14,14 @@ router = APIRouter(prefix="/api", tags=["robot"])
 @router.get("/health", response_model=HealthPublic)
 def health(request: Request) -> dict[str, object]:
     """The server is up (used by the Docker healthcheck and the tests)."""
-    return {"status": "ok", "version": vgc_core.__version__,
-            "backend": request.app.state.settings.backend}  # fmt: skip
+    hub = request.app.state.hub
+    return {
+        "status": "ok",
+        "version": vgc_core.__version__,
+        "backend": request.app.state.settings.backend,
+        "telemetry_viewers": hub.viewer_count,
+        "telemetry_dropped": hub.dropped_total,
+    }
 
 
 @router.get("/scene")
