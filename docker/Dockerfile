@@ -29,6 +29,9 @@ COPY vgc_core ./vgc_core
 COPY vgc_cli ./vgc_cli
 COPY server ./server
 RUN pip install . && cd / && rm -rf /tmp/vgc-lab-src
+# The dashboard's static files (served at /).
+COPY web /opt/vgc-lab/web
+ENV VGC_WEB_DIR=/opt/vgc-lab/web
 
 USER vgc
 WORKDIR /home/vgc

@@ -11,11 +11,12 @@ from fastapi import FastAPI
 import vgc_core
 
 from . import errors
-from .routers import analysis, health, recordings, telemetry, trials, viser
+from .routers import analysis, health, paths, recordings, replay, telemetry, trials, viser
 from .scene import ArmScene
 from .settings import Settings
 from .telemetry import TelemetryHub
 from .trials import TrialManager
+from .web import mount_dashboard
 
 __all__ = ["create_app"]
 
@@ -45,6 +46,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.hub = TelemetryHub()
     app.state.manager = TrialManager(settings, app.state.hub)
     errors.install(app)
-    for module in (health, trials, recordings, analysis, telemetry, viser):
+    for module in (health, trials, paths, recordings, replay, analysis, telemetry, viser):
         app.include_router(module.router)
+    mount_dashboard(app)
     return app

@@ -22,7 +22,15 @@ from vgc_core import (
     VgcError,
 )
 
-__all__ = ["ErrorBody", "TrialConflict", "UnknownTrial", "Unauthorized", "install", "ERRORS"]
+__all__ = [
+    "ErrorBody",
+    "TrialConflict",
+    "UnknownTrial",
+    "Unauthorized",
+    "SceneUnavailable",
+    "install",
+    "ERRORS",
+]
 
 
 class ErrorBody(BaseModel):
@@ -52,6 +60,12 @@ class Unauthorized(VgcError):
     code = "unauthorized"
 
 
+class SceneUnavailable(VgcError):
+    """The 3-D scene is off, or holds no replay to change."""
+
+    code = "scene_unavailable"
+
+
 ERRORS: dict[type[VgcError], int] = {
     InvalidParameter: 422,
     UnreachablePath: 422,
@@ -60,6 +74,7 @@ ERRORS: dict[type[VgcError], int] = {
     UnknownTrial: 404,
     TrialConflict: 409,
     Unauthorized: 401,
+    SceneUnavailable: 409,
     RecordingWriteError: 507,
 }
 """Status code of each error class (the most specific class wins)."""

@@ -26,6 +26,8 @@ from vgc_core import Geometry, arm_frames, rod_polylines
 from vgc_core.backends.base import SampleBlock
 from vgc_core.recording.format import quaternion_xyzw
 
+from .replay import Replay, ReplayFrame
+
 __all__ = ["ArmScene", "PLOT_WINDOW"]
 
 PLOT_WINDOW = 300
@@ -39,6 +41,8 @@ _ROD1 = (245, 140, 25)
 _ROD2 = (50, 150, 245)
 _DESIRED = (70, 210, 100)
 _TRAIL = (235, 60, 70)
+_GHOST = (150, 110, 220)
+_GHOST_TRAIL = (150, 90, 230)
 
 
 def _disk_mesh(radius: float, height: float, sides: int = 24) -> tuple[np.ndarray, np.ndarray]:
@@ -74,6 +78,19 @@ def _values_text(latest: dict[str, object] | None) -> str:
     )
 
 
+def _replay_values_text(replay: Replay, shown: list[ReplayFrame]) -> str:
+    """The numbers of each replayed trial at the current time."""
+    rows = []
+    for track, f in zip(replay.tracks, shown, strict=True):
+        s_text = "–" if math.isnan(f.S) else f"{f.S:.3g} m²"
+        rows.append(
+            f"| {track.controller.upper()} | {f.t:.2f} s | {f.lambda_norm:.3f} | "
+            f"{f.kp:.1f} | {f.kd:.4f} | {f.error_m * 1000:.2f} mm | {s_text} |"
+        )
+    return ("| | t | \\|Λ\\| | kp (V/m) | kd (V s/m) | error | S |\n|---|---|---|---|---|---|---|\n"
+            + "\n".join(rows))  # fmt: skip
+
+
 def _segments(points: np.ndarray) -> np.ndarray:
     """Consecutive points as (N-1, 2, 3) line segments."""
     return np.stack([points[:-1], points[1:]], axis=1)
@@ -86,7 +103,7 @@ class ArmScene:
         self.geometry = geometry
         self.fps = fps
         self.server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-        self.server.gui.configure_theme(show_share_button=False, control_width="medium")
+        self.server.gui.configure_theme(show_share_button=False, control_width="small")
         self.frames_rendered = 0
         self._lock = threading.Lock()
         self._latest: dict[str, object] | None = None
@@ -94,6 +111,9 @@ class ArmScene:
         self._trail: deque[np.ndarray] = deque(maxlen=TRAIL_POINTS)
         self._trail_dirty = True
         self._history: deque[tuple[float, float, float, float]] = deque(maxlen=PLOT_WINDOW)
+        self.replay: Replay | None = None
+        """The replay on screen instead of the live robot, if any."""
+        self._replay_drawn = -1
         self._stop = threading.Event()
         self._build()
         self._thread = threading.Thread(target=self._render_loop, name="scene", daemon=True)
@@ -109,8 +129,8 @@ class ArmScene:
         g = self.geometry
         n = 2 * g.platforms_per_module
         s.set_up_direction("+z")
-        self.server.initial_camera.position = (0.8, -1.0, 1.45)
-        self.server.initial_camera.look_at = (0.0, 0.0, 0.45)
+        self.server.initial_camera.position = (0.55, -0.7, 1.15)
+        self.server.initial_camera.look_at = (0.0, 0.0, 0.55)
         s.add_grid("/grid", width=1.2, height=1.2, cell_size=0.1, position=(0, 0, 0))
         zeros = np.zeros((n + 1, 2, 3))
         self.backbone = s.add_line_segments("/arm/backbone", zeros, _BACKBONE, thickness=0.008)
@@ -130,6 +150,21 @@ class ArmScene:
                                            thickness=0.003)  # fmt: skip
         self.trail = s.add_line_segments(
             "/path/trail", np.zeros((1, 2, 3)), _TRAIL, thickness=0.003
+        )
+        # The second trial of a two-trial replay: a translucent ghost arm and its trail.
+        self.ghost_backbone = s.add_line_segments("/ghost/backbone", zeros, _GHOST,
+                                                  thickness=0.006, visible=False)  # fmt: skip
+        self.ghost_rods = s.add_line_segments("/ghost/rods", np.zeros((6 * n, 2, 3)), _GHOST,
+                                              thickness=0.002, visible=False)  # fmt: skip
+        self.ghost_disks = s.add_batched_meshes_simple(
+            "/ghost/disks", verts, faces, batched_wxyzs=np.tile([1.0, 0, 0, 0], (n + 1, 1)),
+            batched_positions=np.zeros((n + 1, 3)), batched_colors=_GHOST, opacity=0.35,
+            visible=False,
+        )  # fmt: skip
+        self.ghost_gripper = s.add_icosphere("/ghost/gripper", radius=0.012, color=_GHOST,
+                                             opacity=0.5, visible=False)  # fmt: skip
+        self.ghost_trail = s.add_line_segments(
+            "/path/ghost_trail", np.zeros((1, 2, 3)), _GHOST_TRAIL, thickness=0.003, visible=False
         )
         gui = self.server.gui
         self.status = gui.add_markdown("**idle** — the robot at rest")
@@ -157,7 +192,9 @@ class ArmScene:
             self._latest = None
 
     def start_trial(self, desired_path: np.ndarray, label: str) -> None:
-        """A trial begins: draw its whole desired path and clear the trail and plots."""
+        """A trial begins: draw its whole desired path and clear the trail and plots.
+        A replay on screen ends: the live robot always wins the scene."""
+        self.stop_replay(redraw=False)
         stride = max(1, int(math.ceil(len(desired_path) / PATH_POINTS)))
         pts = np.vstack([desired_path[::stride], desired_path[-1:]])
         with self._lock:
@@ -170,6 +207,45 @@ class ArmScene:
 
     def end_trial(self, status: str, reason: str) -> None:
         self.status.content = f"**{status}** — {reason}"
+
+    def start_replay(self, replay: Replay) -> None:
+        """Show ``replay`` instead of the robot (the caller refuses this during a trial)."""
+        with self._lock:
+            old, self.replay = self.replay, replay
+            self._replay_drawn = -1
+        if old is not None:
+            old.close()
+        first = replay.tracks[0].signals["x_desired"]
+        stride = max(1, int(math.ceil(len(first) / PATH_POINTS)))
+        with self.server.atomic():
+            self.desired.points = _segments(np.vstack([first[::stride], first[-1:]]))
+            ghost = len(replay.tracks) > 1
+            for node in self._ghost_nodes():
+                node.visible = ghost
+
+    def stop_replay(self, redraw: bool = True) -> None:
+        """Back to the live robot (at rest unless a trial starts)."""
+        with self._lock:
+            old, self.replay = self.replay, None
+            if old is None:
+                return
+            self._trail.clear()
+            self._history.clear()
+            self._trail_dirty = True
+            self._latest = None
+        old.close()
+        with self.server.atomic():
+            for node in self._ghost_nodes():
+                node.visible = False
+            if redraw:
+                self.desired.points = np.zeros((1, 2, 3))
+                self.trail.points = np.zeros((1, 2, 3))
+                self.status.content = "**idle** — the robot at rest"
+                self.values.content = _values_text(None)
+
+    def _ghost_nodes(self) -> tuple:
+        return (self.ghost_backbone, self.ghost_rods, self.ghost_disks, self.ghost_gripper,
+                self.ghost_trail)  # fmt: skip
 
     def __call__(self, block: SampleBlock) -> None:
         """Control-loop subscriber: keep the newest sample and extend the trail."""
@@ -202,7 +278,16 @@ class ArmScene:
                 next_t = time.perf_counter()
 
     def render(self) -> None:
-        """Draw one frame from the newest state (one atomic batch of updates)."""
+        """Draw one frame (one atomic batch of updates): the replay if one is on
+        screen, else the newest state of the live robot."""
+        replay = self.replay
+        if replay is not None:
+            replay.tick(1.0 / self.fps)
+            if replay.version != self._replay_drawn:
+                self._replay_drawn = replay.version
+                self._render_replay(replay)
+            self.frames_rendered += 1
+            return
         with self._lock:
             config = self._config.copy()
             latest = self._latest
@@ -211,16 +296,8 @@ class ArmScene:
             if latest is not None:
                 self._history.append((latest["t"], latest["lam"], latest["kp"], latest["kd"]))
             history = np.array(self._history) if latest is not None else None
-        frames = arm_frames(self.geometry, config)
-        rods = rod_polylines(self.geometry, config)
         with self.server.atomic():
-            self.backbone.points = _segments(np.vstack([frames.positions, frames.tip]))
-            self.rods.points = np.concatenate([_segments(r) for r in rods])
-            self.disks.batched_positions = frames.positions
-            self.disks.batched_wxyzs = np.array(
-                [(w, x, y, z) for x, y, z, w in map(quaternion_xyzw, frames.rotations)]
-            )
-            self.gripper.position = frames.tip
+            self._draw_arm(config, self.backbone, self.rods, self.disks, self.gripper)
             if trail is not None:
                 self.trail.points = _segments(trail)
             if latest is not None:
@@ -231,6 +308,44 @@ class ArmScene:
                     self.plot_lam.data = (t, history[:, 1])
                     self.plot_gains.data = (t, history[:, 2], history[:, 3])
         self.frames_rendered += 1
+
+    def _draw_arm(self, config: np.ndarray, backbone, rods, disks, gripper) -> None:
+        frames = arm_frames(self.geometry, config)
+        backbone.points = _segments(np.vstack([frames.positions, frames.tip]))
+        rods.points = np.concatenate([_segments(r) for r in rod_polylines(self.geometry, config)])
+        disks.batched_positions = frames.positions
+        disks.batched_wxyzs = np.array(
+            [(w, x, y, z) for x, y, z, w in map(quaternion_xyzw, frames.rotations)]
+        )
+        gripper.position = frames.tip
+
+    def _render_replay(self, replay: Replay) -> None:
+        t = replay.t
+        shown = [track.frame(t, TRAIL_POINTS) for track in replay.tracks]
+        a = shown[0]
+        history = replay.tracks[0].history(t, PLOT_WINDOW / self.fps, PLOT_WINDOW)
+        names = " vs ".join(f"{tr.controller.upper()} {tr.name}" for tr in replay.tracks)
+        mode = "playing" if replay.playing else "paused"
+        with self.server.atomic():
+            self._draw_arm(a.config, self.backbone, self.rods, self.disks, self.gripper)
+            self.trail.points = _segments(a.trail) if len(a.trail) > 1 else np.zeros((1, 2, 3))
+            self.target.position = a.target
+            if len(shown) > 1:
+                b = shown[1]
+                self._draw_arm(b.config, self.ghost_backbone, self.ghost_rods, self.ghost_disks,
+                               self.ghost_gripper)  # fmt: skip
+                self.ghost_trail.points = (
+                    _segments(b.trail) if len(b.trail) > 1 else np.zeros((1, 2, 3))
+                )
+            self.status.content = (
+                f"**replay** ({mode}, {replay.speed:g}×) — {names}: "
+                f"t = {t:.2f} / {replay.duration_s:.2f} s"
+                + (" — ghost: the second trial" if len(shown) > 1 else "")
+            )
+            self.values.content = _replay_values_text(replay, shown)
+            if len(history) >= 2:
+                self.plot_lam.data = (history[:, 0], history[:, 1])
+                self.plot_gains.data = (history[:, 0], history[:, 2], history[:, 3])
 
     def describe(self) -> dict[str, object]:
         """What the scene holds now (for GET /api/scene and the tests)."""
@@ -246,10 +361,18 @@ class ArmScene:
                 "trail_segments": int(len(self.trail.points)),
             },
             "tip": [float(v) for v in self.gripper.position],
+            "ghost": {
+                "visible": bool(self.ghost_backbone.visible),
+                "tip": [float(v) for v in self.ghost_gripper.position],
+                "trail_segments": int(len(self.ghost_trail.points)),
+            },  # fmt: skip
             "status": self.status.content,
+            "replay": None if self.replay is None else self.replay.state(),
         }
 
     def close(self) -> None:
         self._stop.set()
         self._thread.join(5)
+        if self.replay is not None:
+            self.replay.close()
         self.server.stop()

@@ -64,7 +64,7 @@ C_UMAX = 6
 C_SOURCE = 7  # 0 = encoder, 1 = task
 C_SIZE = 8
 
-_GAIN_MAX = 1e9
+GAIN_MAX = 1e9
 
 
 def _gain(name: str, value: float) -> None:
@@ -72,9 +72,9 @@ def _gain(name: str, value: float) -> None:
         isinstance(value, bool)
         or not isinstance(value, (int, float))
         or not math.isfinite(value)
-        or not 0 <= value <= _GAIN_MAX
+        or not 0 <= value <= GAIN_MAX
     ):
-        raise InvalidParameter(name, value, f"a finite number from 0 to {_GAIN_MAX:g}")
+        raise InvalidParameter(name, value, f"a finite number from 0 to {GAIN_MAX:g}")
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,25 @@ def compare_png(request: Request, a: str, b: str) -> Response:
         return Response(out.read_bytes(), media_type="image/png")
 
 
+@router.get("/compare.csv", response_class=Response, responses=_ERR)
+def compare_csv(request: Request, a: str, b: str) -> Response:
+    """The comparison's numbers as CSV: one row per quantity, columns A, B."""
+    d = _pair(request, a, b).to_dict()
+    rows = [("quantity", "A", "B")]
+    for key in ("name", "controller", "path_kind", "status", "duration_s", "steps", "mean_S",
+                "rms_error_m", "max_error_m"):  # fmt: skip
+        rows.append((key, d["a"][key], d["b"][key]))
+    for key in ("lambda_norm", "kp", "kd"):
+        for part in ("min", "max"):
+            rows.append((f"{key}_{part}", d["a"][key][part], d["b"][key][part]))
+    rows.append(("mean_S_reduction_percent", "", d["mean_S_reduction_percent"]))
+    rows.append(("aligned_on", d["aligned_on"], d["aligned_on"]))
+    text = "\n".join(",".join("" if v is None else str(v) for v in row) for row in rows) + "\n"
+    name = f"compare_{Path(a).stem}_vs_{Path(b).stem}.csv"
+    return Response(text, media_type="text/csv",
+                    headers={"Content-Disposition": f'attachment; filename="{name}"'})  # fmt: skip
+
+
 @router.get("/sensitivity", response_model=SensitivityPublic, responses=_ERR)
 def sensitivity(
     request: Request,

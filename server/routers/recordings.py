@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Depends, Request
+import math
+from typing import Annotated
+
+import numpy as np
+from fastapi import APIRouter, Depends, Query, Request
 from fastapi.responses import FileResponse
 
-from vgc_core.recording import Recording, list_recordings, resolve_recording
+from vgc_core.recording import Recording, list_recordings, resolve_recording, trial_series
 
 from ..errors import ErrorBody, TrialConflict
 from ..models import RecordingPublic
@@ -33,6 +37,32 @@ def recording(name: str, request: Request) -> dict[str, object]:
     path = resolve_recording(request.app.state.settings.recordings, name)
     with Recording.open(path) as rec:
         return {"summary": _public(rec.summary()), "metadata": rec.metadata, "end": rec.end}
+
+
+def _decimated(values: np.ndarray, stride: int) -> list:
+    out = values[::stride]
+    return [None if isinstance(v, float) and math.isnan(v) else v for v in out.tolist()]
+
+
+@router.get("/{name}/series", responses=_404)
+def series(
+    name: str, request: Request, points: Annotated[int, Query(ge=10, le=100_000)] = 2000
+) -> dict[str, object]:
+    """A recording's signals for plotting, at most ``points`` rows each: t, x_desired,
+    x_actual, error_m, lambda_norm, kp, kd; and S(k) at its own times t_S (null where
+    undefined). The numbers are those `vgc compare` uses."""
+    path = resolve_recording(request.app.state.settings.recordings, name)
+    with Recording.open(path) as rec:
+        stats, ser = trial_series(rec)
+    stride = max(1, math.ceil(len(ser["t"]) / points))
+    s_stride = max(1, math.ceil(len(ser["t_S"]) / points))
+    out: dict[str, object] = {"name": path.name, "stats": stats.to_dict()}
+    for key in ("t", "x_desired", "x_actual", "lambda_norm", "kp", "kd"):
+        out[key] = _decimated(ser[key], stride)
+    out["error_m"] = _decimated(ser["error"], stride)
+    out["t_S"] = _decimated(ser["t_S"], s_stride)
+    out["S"] = _decimated(ser["S"], s_stride)
+    return out
 
 
 @router.get("/{name}/download", response_class=FileResponse, responses=_404)

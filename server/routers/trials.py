@@ -19,7 +19,8 @@ _ERRORS = {
 }
 
 
-def _spec(body: TrialCreate) -> TrialSpec:
+def spec_from(body: TrialCreate) -> TrialSpec:
+    """The API's trial body as the core's TrialSpec (the CLI builds the same object)."""
     p, g = body.path, body.gains
     tup = lambda v: None if v is None else tuple(v)  # noqa: E731
     return TrialSpec(
@@ -36,7 +37,7 @@ def _spec(body: TrialCreate) -> TrialSpec:
              dependencies=[Depends(require_token)])  # fmt: skip
 def create_trial(body: TrialCreate, request: Request) -> dict[str, object]:
     """Start a trial (one at a time). Gains default to the paper's for the path."""
-    return request.app.state.manager.start(_spec(body), record=body.record).to_public()
+    return request.app.state.manager.start(spec_from(body), record=body.record).to_public()
 
 
 @router.get("/trials", response_model=list[TrialPublic])

@@ -328,13 +328,13 @@ bad_names = st.one_of(st.sampled_from(BAD_NAMES), st.text(max_size=20))
 
 
 @FUZZ
-@given(q=st.data(), png=st.booleans())
-def test_get_compare_and_its_png_never_500(target, q, png):
+@given(q=st.data(), kind=st.sampled_from(["", ".png", ".csv"]))
+def test_get_compare_its_png_and_csv_never_500(target, q, kind):
     real = st.sampled_from(target.recordings)
     name = st.one_of(real, bad_names)
     pair = st.tuples(real, real, extras).map(lambda t: [("a", t[0]), ("b", t[1]), *t[2]])
     got = q.draw(st.one_of(pair, query(("a", name), ("b", name))))
-    check(target, get(target, "/api/compare.png" if png else "/api/compare", got))
+    check(target, get(target, f"/api/compare{kind}", got))
 
 
 def one_segment(text: str) -> str:
@@ -352,8 +352,62 @@ def segment(value: str) -> str:
 def test_get_recording_by_name_never_500(target, q, download):
     pool = target.recordings + [n.upper() for n in target.recordings] + BAD_NAMES
     name = q.draw(st.one_of(st.sampled_from(pool), st.text(max_size=30)).map(one_segment))
-    suffix = "/download" if download else ""
-    check(target, get(target, f"/api/recordings/{segment(name)}{suffix}", q.draw(query())))
+    suffix = q.draw(st.sampled_from(["", "/download", "/series"]))
+    points = ("points", st.one_of(st.integers(-5, 200_000).map(str), text))
+    check(target, get(target, f"/api/recordings/{segment(name)}{suffix}", q.draw(query(points))))
+
+
+@FUZZ
+@given(body=post_bodies)
+def test_post_plan_never_500(target, body):
+    """The form's preview plans a trial without running it: the same bodies as a start."""
+    r = target.http.post("/api/plan", content=body, headers={"content-type": "application/json"})
+    check(target, r)
+    assert r.status_code in (200, 400, 422), r.text
+
+
+csv_cell = st.one_of(num_text, st.sampled_from(["", " ", "x", "1e", "0x10", "nan", "inf"]), words)
+csv_rows = st.lists(st.lists(csv_cell, min_size=0, max_size=5).map(",".join), max_size=8)
+csv_text = st.one_of(
+    st.tuples(st.sampled_from(["x,y,z", "t,x,y,z", "X, Y, Z", "x,y", "", "#c"]), csv_rows)
+    .map(lambda hr: "\n".join([hr[0], *hr[1]])),
+    st.text(max_size=200),
+)  # fmt: skip
+
+
+@FUZZ
+@given(text=csv_text)
+def test_post_waypoints_csv_never_500(target, text):
+    r = target.http.post("/api/waypoints/parse", content=text.encode("utf-8", "surrogatepass"),
+                         headers={"content-type": "text/csv"})  # fmt: skip
+    check(target, r)
+    if r.status_code == 200:
+        assert r.json()["count"] == len(r.json()["points_m"]) >= 2
+
+
+replay_fields = st.fixed_dictionaries({}, optional={
+    "t": st.one_of(numbers, junk), "speed": st.one_of(numbers, junk),
+    "playing": st.one_of(st.booleans(), junk), "x": anything,
+})  # fmt: skip
+
+
+@FUZZ
+@given(q=st.data())
+def test_replay_requests_never_500(target, q):
+    names = st.lists(st.one_of(st.sampled_from(target.recordings), bad_names), max_size=3)
+    opened = q.draw(
+        st.one_of(
+            replay_fields.map(dict),
+            st.builds(lambda f, n: {**f, "recordings": n}, replay_fields, st.one_of(names, junk)),
+        )
+    )
+    r = target.http.post("/api/replay", content=_dump(opened),
+                         headers={"content-type": "application/json"})  # fmt: skip
+    check(target, r)
+    change = q.draw(replay_fields)
+    check(target, target.http.patch("/api/replay", content=_dump(change),
+                                    headers={"content-type": "application/json"}))  # fmt: skip
+    check(target, target.http.get("/api/replay"))
 
 
 @FUZZ

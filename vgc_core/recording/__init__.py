@@ -6,7 +6,7 @@ rewrites a damaged file, ``compare_recordings`` and ``comparison_figure`` give t
 paper-style comparison of two trials.
 """
 
-from .compare import Comparison, TrialStats, compare_recordings, comparison_figure
+from .compare import Comparison, TrialStats, compare_recordings, comparison_figure, trial_series
 from .format import FORMAT_NAME, FORMAT_VERSION, TOPIC_ARM, TOPIC_LOG, TOPIC_PATH, TOPIC_STATE
 from .names import create_recording_file, resolve_recording
 from .reader import Recording, RecordingSummary, list_recordings, recover
@@ -16,5 +16,5 @@ __all__ = [
     "Comparison", "FORMAT_NAME", "FORMAT_VERSION", "Recording", "RecordingSummary",
     "TOPIC_ARM", "TOPIC_LOG", "TOPIC_PATH", "TOPIC_STATE", "TrialRecorder",
     "TrialStats", "compare_recordings", "comparison_figure", "create_recording_file",
-    "list_recordings", "recover", "resolve_recording",
+    "list_recordings", "recover", "resolve_recording", "trial_series",
 ]  # fmt: skip

@@ -20,7 +20,7 @@ from ..fluctuation import WINDOW, fluctuation_index, sample_stride
 from ..loop import Range
 from .reader import Recording
 
-__all__ = ["TrialStats", "Comparison", "compare_recordings", "comparison_figure"]
+__all__ = ["TrialStats", "Comparison", "compare_recordings", "comparison_figure", "trial_series"]
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,13 @@ class Comparison:
         }
 
 
-def _stats(rec: Recording, cols: dict[str, np.ndarray]) -> tuple[TrialStats, dict[str, np.ndarray]]:
+def trial_series(
+    rec: Recording, cols: dict[str, np.ndarray] | None = None
+) -> tuple[TrialStats, dict[str, np.ndarray]]:
+    """One recorded trial's numbers and its signals: t, x_desired, x_actual, error,
+    lambda_norm, kp, kd at every step, and S(k) (recomputed) at its sample times t_S.
+    Used by comparisons, the dashboard's plots and the 3-D replay."""
+    cols = rec.columns() if cols is None else cols
     steps = int(cols["t"].size)
     if steps == 0:
         raise NotARecording(f"{rec.path.name} has no recorded control steps to compare")
@@ -114,8 +120,8 @@ def compare_recordings(a: Path | str | Recording, b: Path | str | Recording) -> 
     """Compare trial B with trial A (both files are opened and fully read)."""
     rec_a = a if isinstance(a, Recording) else Recording.open(a)
     rec_b = b if isinstance(b, Recording) else Recording.open(b)
-    stats_a, ser_a = _stats(rec_a, rec_a.columns())
-    stats_b, ser_b = _stats(rec_b, rec_b.columns())
+    stats_a, ser_a = trial_series(rec_a)
+    stats_b, ser_b = trial_series(rec_b)
     same = math.isclose(stats_a.duration_s, stats_b.duration_s, rel_tol=1e-6, abs_tol=1e-9)
     aligned = "time" if same else "progress"
     for stats, ser in ((stats_a, ser_a), (stats_b, ser_b)):

@@ -1,0 +1,85 @@
+"""The 3-D scene's replay: one recording, or two on one timeline (the second as a ghost).
+
+Replay shares the scene with the live robot, so it is refused while a trial runs, and a
+trial that starts ends the replay: the live scene is never mistaken for a replay.
+Replay neither moves the robot nor changes data, so it needs no token.
+"""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request
+from pydantic import Field
+
+from vgc_core import VgcError
+from vgc_core.recording import resolve_recording
+
+from ..errors import ErrorBody, SceneUnavailable, TrialConflict
+from ..models import Finite, _Strict
+from ..replay import SPEED_RANGE, Replay
+
+router = APIRouter(prefix="/api/replay", tags=["replay"])
+_ERR = {404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}}
+_IDLE = {"active": False}
+
+
+class ReplayOpen(_Strict):
+    recordings: list[str] = Field(min_length=1, max_length=2,
+                                  description="one or two recording names")  # fmt: skip
+    t: Finite = 0.0
+    speed: Finite = 1.0
+    playing: bool = False
+
+
+class ReplayChange(_Strict):
+    t: Finite | None = None
+    speed: Finite | None = Field(None, description=f"{SPEED_RANGE[0]} to {SPEED_RANGE[1]}")
+    playing: bool | None = None
+
+
+def _scene(request: Request):
+    scene = request.app.state.scene
+    if scene is None:
+        raise SceneUnavailable("the 3-D scene is off (the server was started with --no-scene)")
+    return scene
+
+
+@router.get("", responses=_ERR)
+def state(request: Request) -> dict[str, object]:
+    """The replay on screen: its recordings, time, play state and speed."""
+    replay = _scene(request).replay
+    return _IDLE if replay is None else replay.state()
+
+
+@router.post("", responses=_ERR)
+def open_replay(body: ReplayOpen, request: Request) -> dict[str, object]:
+    """Show one or two recordings in the 3-D scene instead of the robot."""
+    scene = _scene(request)
+    current = request.app.state.manager.current
+    if current is not None:
+        raise TrialConflict(current.id)
+    folder = request.app.state.settings.recordings
+    replay = Replay([resolve_recording(folder, name) for name in body.recordings])
+    try:
+        replay.update(t=min(body.t, replay.duration_s), speed=body.speed, playing=body.playing)
+    except VgcError:
+        replay.close()
+        raise
+    scene.start_replay(replay)
+    return replay.state()
+
+
+@router.patch("", responses=_ERR)
+def change(body: ReplayChange, request: Request) -> dict[str, object]:
+    """Scrub (t), play or pause, or change the speed of the replay on screen."""
+    replay = _scene(request).replay
+    if replay is None:
+        raise SceneUnavailable("no replay is on screen: open one with POST /api/replay")
+    replay.update(t=body.t, playing=body.playing, speed=body.speed)
+    return replay.state()
+
+
+@router.delete("", responses=_ERR)
+def close(request: Request) -> dict[str, object]:
+    """End the replay: the scene shows the robot again."""
+    _scene(request).stop_replay()
+    return _IDLE

@@ -1,0 +1,337 @@
+"""The dashboard in a real browser (Playwright driving Debian's chromium) against a real
+`vgc serve`: what a researcher does with it, click by click. Screenshots go to
+test-artifacts/ (dashboard-*.png).
+
+The tests share one server and one page and run in file order, like one working
+session: run a trial, replay it, compare it, stop one in an emergency, tidy up.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+
+from tests.server.conftest import Server, start_server, stop_server, wait_status
+
+ROOT = Path(__file__).resolve().parents[2]
+ARTIFACTS = ROOT / "test-artifacts"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--no-first-run", "--disable-sync"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory) -> Iterator[Server]:
+    server = start_server(tmp_path_factory.mktemp("dashboard"))
+    yield server
+    stop_server(server)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """One chromium for the module (Playwright allows one sync instance at a time)."""
+    from playwright.sync_api import sync_playwright
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def browser_page(lab, browser):
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(lab.url + "/")
+    page.wait_for_selector("body[data-ready=true]", timeout=30_000)
+    page.errors = errors
+    yield page
+    page.close()
+
+
+def api(lab: Server) -> httpx.Client:
+    return lab.client()
+
+
+def shot(page, name: str) -> Path:
+    path = ARTIFACTS / f"dashboard-{name}.png"
+    page.screenshot(path=str(path))
+    return path
+
+
+def wait_text(page, selector: str, pattern: str, timeout_s: float = 60) -> str:
+    """Wait until the element's text matches (clicks land late while plots redraw, so
+    tests wait on state, never on time)."""
+    deadline = time.monotonic() + timeout_s
+    text = ""
+    while time.monotonic() < deadline:
+        text = page.locator(selector).inner_text()
+        if re.search(pattern, text):
+            return text
+        page.wait_for_timeout(100)
+    raise AssertionError(f"{selector} never matched {pattern!r}; last text {text!r}")
+
+
+def fill_trial(page, path: str, controller: str, duration: float) -> None:
+    page.select_option("#f-path", path)
+    page.check(f"input[name=controller][value={controller}]")
+    page.fill("#f-duration", str(duration))
+    wait_text(page, "#plan-status", "Reachable")
+
+
+def test_the_form_is_prefilled_with_the_papers_gains_for_each_path(browser_page, lab):
+    page = browser_page
+    defaults = api(lab).get("/api/defaults").json()["paths"]
+    for path, controller in (("line", "pid"), ("circle", "vg"), ("spiral", "pid")):
+        page.select_option("#f-path", path)
+        page.check(f"input[name=controller][value={controller}]")
+        for key, value in defaults[path][controller].items():
+            assert float(page.input_value(f"#g-{key}")) == pytest.approx(value), (path, key)
+        assert float(page.input_value("#f-duration")) == defaults[path]["duration_s"]
+
+
+def test_bad_values_are_flagged_before_submit_and_unreachable_paths_explained(browser_page):
+    page = browser_page
+    page.select_option("#f-path", "circle")
+    page.fill("#f-duration", "-1")
+    page.wait_for_selector(".field-error")
+    assert "at least" in page.locator(".field-error").first.inner_text()
+    assert page.get_attribute("#f-duration", "aria-invalid") == "true"
+    assert page.is_disabled("#start")
+    page.fill("#f-duration", "4")
+    page.fill("#f-radius", "300")  # allowed by the form, but the arm cannot reach it
+    status = wait_text(page, "#plan-status", "refused|cannot|singular|reach")
+    assert "{" not in status and status[0].isupper()  # a sentence, not JSON
+    assert page.is_disabled("#start")
+    page.fill("#f-radius", "40")
+    wait_text(page, "#plan-status", "Reachable")
+    assert not page.is_disabled("#start")
+
+
+def test_a_bad_waypoints_file_gets_its_line_and_a_good_one_a_preview(browser_page, tmp_path):
+    page = browser_page
+    page.select_option("#f-path", "waypoints")
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x,y,z\n0.0,0.0,0.85\n0.01,zero,0.85\n")
+    page.set_input_files("#f-csv", str(bad))
+    text = wait_text(page, "#plan-status", "line 3")
+    assert "bad.csv" in text and "numbers" in text
+    good = tmp_path / "good.csv"
+    good.write_text("x,y,z\n0.0,0.0,0.869\n0.02,0.0,0.866\n0.02,0.02,0.862\n")
+    page.set_input_files("#f-csv", str(good))
+    wait_text(page, "#plan-status", "Reachable")
+    preview = page.evaluate("window.vgc.runView.previewPlot.snapshot()")
+    assert len(preview["points"][0]) >= 100  # the planned path, not just the 3 waypoints
+    page.set_input_files("#f-csv", [])
+
+
+def test_run_a_trial_by_clicking_and_watch_it_complete(browser_page, lab):
+    page = browser_page
+    fill_trial(page, "circle", "pid", 3)
+    page.click("#start")
+    wait_text(page, "#trial-state", "running", 15)
+    page.wait_for_timeout(1500)
+    live = page.evaluate("window.vgc.runView.live.error.snapshot()")
+    assert len(live["xs"]) >= 20  # ~30 Hz telemetry reached the plots
+    assert page.locator("#scene-mode").inner_text() == "LIVE"
+    shot(page, "run-live")
+    wait_text(page, "#trial-state", "completed", 60)
+    result = page.locator("#trial-result").inner_text()
+    assert "mean S" in result and "m²" in result and ".mcap" in result
+    trial = api(lab).get("/api/trials").json()[-1]
+    assert trial["status"] == "completed" and trial["spec"]["controller"] == "pid"
+    assert trial["spec"]["duration_s"] == 3
+    assert f"{trial['result']['mean_S']:.3e}".replace("e-0", "e-") in result
+    shot(page, "run-done")
+    assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
+
+
+def test_its_recording_is_in_the_table_and_replays_with_a_scrubbable_timeline(browser_page, lab):
+    page = browser_page
+    name = api(lab).get("/api/trials").json()[-1]["recording"]
+    page.click("#tab-recordings")
+    row = page.locator(f'#rec-table tbody tr[data-name="{name}"]')
+    row.wait_for()
+    assert "completed" in row.inner_text() and "PID" in row.inner_text()
+    row.locator('[data-act="replay"]').click()
+    page.wait_for_selector("#transport:not([hidden])")
+    assert page.locator("#scene-mode").inner_text().startswith("REPLAY")
+    # Scrub: drag the timeline to 1.5 s; the server-side scene follows.
+    page.evaluate(
+        "() => { const s = document.getElementById('rp-time'); s.value = 1.5;"
+        " s.dispatchEvent(new Event('input')); s.dispatchEvent(new Event('change')); }"
+    )
+    wait_text(page, "#rp-clock", r"^1\.50 / 3\.00 s")
+    deadline = time.monotonic() + 10
+    while api(lab).get("/api/replay").json()["t"] != pytest.approx(1.5):
+        assert time.monotonic() < deadline
+        page.wait_for_timeout(100)
+    page.wait_for_timeout(300)
+    scene = api(lab).get("/api/scene").json()
+    assert "replay" in scene["status"] and "t = 1.50" in scene["status"]
+    # Frame by frame: one step on is 10 ms.
+    page.locator("#rp-time").blur()
+    page.click("#rp-fwd")
+    wait_text(page, "#rp-clock", r"^1\.51 ")
+    page.keyboard.press("ArrowLeft")
+    wait_text(page, "#rp-clock", r"^1\.50 ")
+    cursor = page.evaluate("window.vgc.recordingsView.signals.error.snapshot()")
+    assert cursor["cursor"] == pytest.approx(1.5)
+    # Play at 2x: the clock moves on by itself.
+    page.select_option("#rp-speed", "2")
+    page.click("#rp-play")
+    wait_text(page, "#rp-clock", r"^(2\.[0-9]+|3\.00) ", 10)
+    shot(page, "replay")
+
+
+def test_compare_button_runs_the_other_controller_and_shows_the_reduction(browser_page, lab):
+    page = browser_page
+    page.click("#tab-run")
+    page.wait_for_selector("#compare-other:not([hidden])")
+    assert "VG" in page.locator("#compare-other").inner_text()
+    page.click("#compare-other")
+    wait_text(page, "#trial-state", "running", 15)
+    page.wait_for_selector("#panel-compare:not([hidden])", timeout=60_000)
+    headline = wait_text(page, "#cmp-headline", "%", 30)
+    pid, vg = api(lab).get("/api/trials").json()[-2:]
+    assert pid["spec"]["controller"] == "pid" and vg["spec"]["controller"] == "vg"
+    assert vg["spec"]["path"] == "circle" and vg["spec"]["duration_s"] == 3
+    numbers = api(lab).get(f"/api/compare?a={pid['recording']}&b={vg['recording']}").json()
+    shown = float(re.search(r"(−?[0-9.]+) %", headline).group(1).replace("−", "-"))
+    assert shown == pytest.approx(numbers["mean_S_reduction_percent"], abs=0.05)
+    table = page.locator("#cmp-table").inner_text()
+    assert f"{numbers['a']['rms_error_m'] * 1000:.3f}" in table
+    assert f"{numbers['b']['max_error_m'] * 1000:.3f}" in table
+    # Both trials replay together in 3-D: the second as a ghost.
+    page.wait_for_selector("#transport:not([hidden])")
+    deadline = time.monotonic() + 10
+    while not api(lab).get("/api/scene").json()["ghost"]["visible"]:
+        assert time.monotonic() < deadline
+        page.wait_for_timeout(100)
+    assert "2 TRIALS" in page.locator("#scene-mode").inner_text()
+    paths = page.evaluate("window.vgc.compareView.figure.paths.snapshot()")
+    assert len(paths["points"]) == 3 and all(len(s) > 100 for s in paths["points"])
+    # Exports: the figure and the numbers.
+    png = api(lab).get(page.get_attribute("#cmp-png", "href"))
+    assert png.status_code == 200 and png.content[:4] == b"\x89PNG"
+    csv = api(lab).get(page.get_attribute("#cmp-csv", "href")).text
+    assert "mean_S_reduction_percent" in csv and pid["recording"] in csv
+    page.wait_for_timeout(1500)  # let the scene draw both arms
+    shot(page, "compare")
+    # Long recording names must not push the scene or the plots out of the window.
+    right = page.evaluate(
+        "Math.max(...['.stage', '.transport', '#cmp-paths'].map("
+        "q => document.querySelector(q).getBoundingClientRect().right))"
+    )
+    assert right <= 1280
+
+
+def test_replay_is_refused_while_a_trial_runs_and_a_trial_ends_a_replay(browser_page, lab):
+    page = browser_page
+    page.click("#tab-run")
+    fill_trial(page, "circle", "vg", 20)
+    page.click("#start")
+    wait_text(page, "#trial-state", "running", 15)
+    assert page.locator("#scene-mode").inner_text() == "LIVE"  # the trial ended the replay
+    assert api(lab).get("/api/replay").json() == {"active": False}
+    page.click("#tab-recordings")
+    page.locator('#rec-table tbody tr [data-act="replay"]').first.click()
+    wait_text(page, "#notice-text", "trial is running")
+    assert page.locator("#scene-mode").inner_text() == "LIVE"
+
+
+def test_emergency_stop_from_the_keyboard_mid_trial_keeps_the_recording(browser_page, lab):
+    page = browser_page
+    running = api(lab).get("/api/trials").json()[-1]
+    assert running["status"] == "running"
+    page.keyboard.press("Escape")
+    page.click("#tab-run")
+    wait_text(page, "#trial-state", "aborted", 15)
+    assert "emergency stop" in page.locator("#trial-result").inner_text()
+    done = wait_status(api(lab), running["id"])
+    assert done["result"]["reason"] == "emergency stop"
+    assert done["progress"] < 0.9
+    page.click("#tab-recordings")
+    row = page.locator(f'#rec-table tbody tr[data-name="{done["recording"]}"]')
+    row.wait_for()
+    assert "aborted" in row.inner_text() and "incomplete" in row.get_attribute("class")
+    shot(page, "estop")
+
+
+def test_the_table_sorts_filters_and_deletes_only_after_confirmation(browser_page, lab):
+    page = browser_page
+    page.click("#tab-recordings")
+    page.wait_for_selector("#rec-table tbody tr")
+    assert page.locator("#rec-table tbody tr").count() == 3
+    page.select_option("#rec-controller", "vg")
+    assert page.locator("#rec-table tbody tr").count() == 2
+    page.select_option("#rec-controller", "")
+    page.click('#rec-table th[data-key="duration_s"]')
+    durations = page.locator("#rec-table tbody td:nth-child(4)").all_inner_texts()
+    assert durations == sorted(durations, key=float)
+    victim = api(lab).get("/api/recordings").json()[0]["name"]
+    row = page.locator(f'#rec-table tbody tr[data-name="{victim}"]')
+    page.once("dialog", lambda d: d.dismiss())
+    row.locator('[data-act="delete"]').click()
+    page.wait_for_timeout(500)
+    assert row.count() == 1 and (lab.recordings / victim).exists()
+    page.once("dialog", lambda d: d.accept())
+    row.locator('[data-act="delete"]').click()
+    row.wait_for(state="detached")
+    assert not (lab.recordings / victim).exists()
+
+
+def test_no_console_errors_and_the_layout_holds_at_1920(browser_page):
+    page = browser_page
+    page.set_viewport_size({"width": 1920, "height": 1080})
+    page.click("#tab-compare")
+    page.wait_for_timeout(800)
+    shot(page, "compare-1920")
+    page.click("#tab-run")
+    page.wait_for_timeout(500)
+    shot(page, "run-1920")
+    # Nothing overflows the window sideways.
+    assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
+    # The emergency stop is reachable from the keyboard.
+    for _ in range(8):
+        page.keyboard.press("Tab")
+        if page.evaluate("document.activeElement.id") == "estop":
+            break
+    assert page.evaluate("document.activeElement.id") == "estop"
+    # The only console lines allowed are the browser's own notes of the 4xx answers that
+    # the bad-input tests asked for (422 refused input, 409 replay during a trial).
+    unexpected = [e for e in page.errors
+                  if not re.search(r"Failed to load resource.*status of (422|409)", e)]  # fmt: skip
+    assert unexpected == [], unexpected
+
+
+def test_a_server_with_a_token_asks_for_it_once_and_then_runs_the_trial(browser, tmp_path):
+    server = start_server(tmp_path, "--token", "lab-token-1234")
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    try:
+        page.goto(server.url + "/")
+        page.wait_for_selector("body[data-ready=true]", timeout=30_000)
+        fill_trial(page, "circle", "vg", 1)
+        asked: list[str] = []
+
+        def answer(dialog) -> None:
+            asked.append(dialog.message)
+            dialog.accept("lab-token-1234")
+
+        page.once("dialog", answer)
+        page.click("#start")
+        wait_text(page, "#notice-text", "Token saved")
+        assert asked and "token" in asked[0].lower()
+        assert server.client().get("/api/trials").json() == []  # refused without it
+        page.click("#start")
+        wait_text(page, "#trial-state", "completed", 60)
+    finally:
+        page.close()
+        stop_server(server)

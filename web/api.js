@@ -1,0 +1,67 @@
+// The REST API as promises. Every failure becomes an ApiError whose message is the
+// server's sentence ("duration_s = -1 is not allowed: ..."), never raw JSON.
+
+export class ApiError extends Error {
+  /** @param {number} status @param {string} code @param {string} message */
+  constructor(status, code, message) {
+    super(message);
+    this.status = status;
+    this.code = code;
+  }
+}
+
+const TOKEN_KEY = "vgc-token";
+
+/** The token for servers started with --token (kept in this browser only). */
+export function token() {
+  return localStorage.getItem(TOKEN_KEY) || "";
+}
+
+export function setToken(value) {
+  if (value) localStorage.setItem(TOKEN_KEY, value);
+  else localStorage.removeItem(TOKEN_KEY);
+}
+
+/**
+ * Call the API. `body` is sent as JSON unless it is a string (sent as text/csv).
+ * Resolves to the parsed JSON (or null for 204).
+ */
+export async function api(method, path, body) {
+  const headers = {};
+  if (token()) headers["Authorization"] = `Bearer ${token()}`;
+  let payload;
+  if (typeof body === "string") {
+    headers["Content-Type"] = "text/csv";
+    payload = body;
+  } else if (body !== undefined) {
+    headers["Content-Type"] = "application/json";
+    payload = JSON.stringify(body);
+  }
+  let response;
+  try {
+    response = await fetch(path, { method, headers, body: payload });
+  } catch (err) {
+    throw new ApiError(0, "network", "The server cannot be reached: is vgc serve running?");
+  }
+  if (response.status === 204) return null;
+  const text = await response.text();
+  let data = null;
+  try {
+    data = text ? JSON.parse(text) : null;
+  } catch {
+    data = null;
+  }
+  if (!response.ok) {
+    const message = data && data.message ? sentence(data.message) : `The server answered ${response.status}.`;
+    throw new ApiError(response.status, data && data.error ? data.error : "http", message);
+  }
+  return data;
+}
+
+/** A server message as a sentence: capital first letter, final full stop. */
+export function sentence(text) {
+  const s = String(text).trim();
+  if (!s) return s;
+  const first = s[0].toUpperCase() + s.slice(1);
+  return /[.!?]$/.test(first) ? first : first + ".";
+}
