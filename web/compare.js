@@ -31,6 +31,7 @@ export class CompareView {
     };
     $("cmp-run").addEventListener("click", () => this.show($("cmp-a").value, $("cmp-b").value));
     $("cmp-last").addEventListener("click", () => this.lastPair());
+    $("cmp-replay").addEventListener("click", () => this.current && this.replay.open([this.current.a, this.current.b]));
     replay.timeListeners.push((t) => this.onTime(t));
     replay.closeListeners.push(() => this.onTime(null));
     ui.onTab((tab) => {
