@@ -29,7 +29,11 @@ class Settings:
     """Address to bind. Anything but loopback needs a token."""
     port: int = 8000
     backend: str = "sim"
-    """'sim' (the default) or, later, 'serial'."""
+    """'sim' (the default) or 'serial' (the board at ``serial_port``)."""
+    serial_port: str | None = None
+    """The board's pyserial URL with backend 'serial'."""
+    watchdog_ms: int = 50
+    reply_timeout_ms: float = 20.0
     recordings: Path = field(default_factory=lambda: Path("recordings"))
     """Folder every trial is recorded into."""
     token: str | None = None
@@ -44,8 +48,12 @@ class Settings:
         object.__setattr__(self, "recordings", Path(self.recordings))
         if not isinstance(self.port, int) or not 0 <= self.port <= 65535:
             raise InvalidParameter("port", self.port, "a TCP port from 0 to 65535")
-        if self.backend not in ("sim",):
-            raise InvalidParameter("backend", self.backend, "sim (the serial backend comes later)")
+        if self.backend not in ("sim", "serial"):
+            raise InvalidParameter("backend", self.backend, "sim or serial")
+        if (self.backend == "serial") != bool(self.serial_port):
+            raise InvalidParameter(
+                "serial_port", self.serial_port, "a pyserial URL with --backend serial, only then"
+            )
         if self.token is not None and len(self.token) < 8:
             raise InvalidParameter("token", "(hidden)", "at least 8 characters")
         if not is_loopback(self.host) and not self.token:

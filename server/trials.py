@@ -18,7 +18,8 @@ from datetime import UTC, datetime
 
 import numpy as np
 
-from vgc_core import ControlLoop, Simulator, plan_trial
+from vgc_core import ControlLoop, plan_trial
+from vgc_core.backends.select import make_backend
 from vgc_core.loop import TrialResult
 from vgc_core.recording import TrialRecorder
 from vgc_core.spec import TrialSpec
@@ -81,7 +82,12 @@ class TrialManager:
     def __init__(self, settings: Settings, hub: TelemetryHub) -> None:
         self.settings = settings
         self.hub = hub
-        self.backend = Simulator()
+        self.backend = make_backend(
+            settings.backend,
+            settings.serial_port,
+            watchdog_ms=settings.watchdog_ms,
+            reply_timeout_ms=settings.reply_timeout_ms,
+        )
         self._lock = threading.Lock()
         self._trials: dict[str, Trial] = {}
         self._ids = itertools.count(1)

@@ -11,7 +11,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import sys  # noqa: E402
 
-from . import compare, recordings, run, sensitivity, serve  # noqa: E402
+from . import compare, recordings, rig, run, sensitivity, serve  # noqa: E402
 
 
 class _Parser(argparse.ArgumentParser):
@@ -33,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     recordings.register(sub)
     compare.register(sub)
     serve.register(sub)
+    rig.register(sub)
     return parser
 
 

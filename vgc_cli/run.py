@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from vgc_core import InvalidParameter, RecordingWriteError, Simulator, load_waypoints_csv, run_trial
+from vgc_core import InvalidParameter, RecordingWriteError, load_waypoints_csv, run_trial
+from vgc_core.backends.select import make_backend
 from vgc_core.controllers import ERROR_SOURCES
 from vgc_core.paths import PATH_KINDS
 from vgc_core.sensitivity import direction_vector
@@ -64,6 +65,27 @@ def register(sub: argparse._SubParsersAction) -> None:
     )  # fmt: skip
     p.add_argument("--no-record", action="store_true", help="do not record this trial")
     p.add_argument(
+        "--backend",
+        default="sim",
+        choices=("sim", "serial"),
+        help="sim (default) or serial: the robot's board (trials run in real time)",
+    )
+    p.add_argument(
+        "--watchdog-ms",
+        type=int,
+        default=50,
+        help="serial: the board zeroes its outputs after this long without a command (default 50)",
+    )
+    p.add_argument(
+        "--reply-timeout-ms",
+        type=float,
+        default=20.0,
+        help="serial: silence from the board longer than this is a fault (20)",
+    )
+    p.add_argument("--serial-port", metavar="URL",
+                   help="the board's pyserial URL with --backend serial (/dev/ttyUSB0, "
+                        "socket://127.0.0.1:PORT, or what `vgc rig` prints)")  # fmt: skip
+    p.add_argument(
         "--realtime", action="store_true", help="pace the trial to the wall clock (as the robot)"
     )
     p.add_argument(
@@ -103,7 +125,12 @@ def execute(args: argparse.Namespace) -> int:
         path = spec.build_path()
         controller = spec.build_controller()
         duration = spec.duration
-        backend = Simulator()
+        backend = make_backend(
+            args.backend,
+            args.serial_port,
+            watchdog_ms=args.watchdog_ms,
+            reply_timeout_ms=args.reply_timeout_ms,
+        )
     except InvalidParameter as err:
         return fail(_as_flag(str(err)))
     rate_ok = args.rate > 0 and duration > 0  # plan_trial gives the precise refusal
@@ -113,7 +140,7 @@ def execute(args: argparse.Namespace) -> int:
     try:
         result = run_trial(
             backend, controller, path, rate_hz=args.rate, duration_s=duration,
-            subscribers=[progress], realtime=args.realtime,
+            subscribers=[progress], realtime=args.realtime or args.backend == "serial",
             recordings=None if args.no_record else args.recordings,
         )  # fmt: skip
     except InvalidParameter as err:

@@ -20,7 +20,27 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Start the vgc-lab server on one port.")  # fmt: skip
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8000, help="port (default 8000)")
-    p.add_argument("--backend", default="sim", choices=("sim",), help="robot backend")
+    p.add_argument(
+        "--backend",
+        default="sim",
+        choices=("sim", "serial"),
+        help="sim (default) or serial: the robot's board",
+    )
+    p.add_argument(
+        "--watchdog-ms",
+        type=int,
+        default=50,
+        help="serial: the board zeroes its outputs after this long without a command (default 50)",
+    )
+    p.add_argument(
+        "--reply-timeout-ms",
+        type=float,
+        default=20.0,
+        help="serial: silence from the board longer than this is a fault (20)",
+    )
+    p.add_argument(
+        "--serial-port", metavar="URL", help="the board's pyserial URL with --backend serial"
+    )
     p.add_argument("--recordings", default="recordings", metavar="DIR", help="recordings folder")
     p.add_argument(
         "--token", default=os.environ.get("VGC_TOKEN") or None,
@@ -43,9 +63,11 @@ def execute(args: argparse.Namespace) -> int:
     from server.settings import Settings
 
     try:
-        settings = Settings(host=args.host, port=args.port, backend=args.backend,
-                            recordings=args.recordings, token=args.token,
-                            scene=args.scene)  # fmt: skip
+        settings = Settings(
+            host=args.host, port=args.port, backend=args.backend, recordings=args.recordings,
+            token=args.token, serial_port=args.serial_port, watchdog_ms=args.watchdog_ms,
+            reply_timeout_ms=args.reply_timeout_ms, scene=args.scene,
+        )  # fmt: skip
     except InvalidParameter as err:
         return fail(str(err))
     shown = "localhost" if settings.host in ("127.0.0.1", "::1") else settings.host

@@ -179,9 +179,14 @@ class ControlLoop:
     def run(self) -> TrialResult:
         """Run the trial to its end, a stop, an abort or a backend fault."""
         plan = self.plan
-        preload = self.backend.prepare(plan)
-        servo = ServoState(preload if self.controller.settings.preload_integral else None)
         stats = _Stats()
+        try:  # a hardware backend connects and moves to the start here
+            preload = self.backend.prepare(plan)
+        except BackendFault as fault:
+            self.backend.zero_outputs()
+            why = self._abort_reason or f"before the first step: {fault}"
+            return self._result("aborted", why, stats)
+        servo = ServoState(preload if self.controller.settings.preload_integral else None)
         status, reason = "completed", "the plan ran to its end"
         wall0 = time.perf_counter()
         lateness: list[float] = []
@@ -198,7 +203,8 @@ class ControlLoop:
                 self.backend.run_block(self.controller, servo, plan, block)
             except BackendFault as fault:
                 self.backend.zero_outputs()
-                status, reason = "aborted", str(fault)
+                # An abort (emergency stop) that made the backend fail names the cause.
+                status, reason = "aborted", self._abort_reason or str(fault)
                 break
             fault = self._safety_fault(block)
             if fault is not None:
@@ -220,8 +226,8 @@ class ControlLoop:
         else:
             if self._stop.is_set() and self._abort_reason is not None:
                 status, reason = self._stopped_status()
-        if status != "completed":
-            self.backend.zero_outputs()
+        # Motors off after every trial, however it ended (a robot must not keep pushing).
+        self.backend.zero_outputs()
         result = self._result(status, reason, stats)
         if lateness:
             late = np.maximum(np.array(lateness), 0.0) * 1000.0

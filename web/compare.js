@@ -85,6 +85,7 @@ export class CompareView {
     $("cmp-a").value = a;
     $("cmp-b").value = b;
     let result, sa, sb;
+    const replayed = this.replay.open([a, b]); // in parallel with the numbers
     try {
       [result, sa, sb] = await Promise.all([
         api("GET", `/api/compare?${q(a, b)}`),
@@ -92,6 +93,7 @@ export class CompareView {
         api("GET", `/api/recordings/${encodeURIComponent(b)}/series?points=3000`),
       ]);
     } catch (err) {
+      await replayed;
       return this.ui.fail(err);
     }
     this.renderNumbers(result, a, b);
@@ -114,7 +116,8 @@ export class CompareView {
     this.figure.lam.setData(sa.t, pair("lambda_norm"));
     this.figure.kp.setData(sa.t, pair("kp"));
     this.figure.kd.setData(sa.t, pair("kd"));
-    await this.replay.open([a, b]);
+    await replayed;
+    this.onTime(this.replay.active ? this.replay.state.t : null);
   }
 
   renderNumbers(r, a, b) {

@@ -145,13 +145,16 @@ export class RecordingsView {
   }
 
   async play(name) {
+    // The plots' series and the 3-D replay load in parallel (each reads the file once).
+    const seriesCall = api("GET", `/api/recordings/${encodeURIComponent(name)}/series?points=3000`);
+    const opened = await this.replay.open([name]);
     let series;
     try {
-      series = await api("GET", `/api/recordings/${encodeURIComponent(name)}/series?points=3000`);
+      series = await seriesCall;
     } catch (err) {
       return this.ui.fail(err);
     }
-    if (!(await this.replay.open([name]))) return;
+    if (!opened) return;
     this.replaying = name;
     const t = series.t;
     this.signals.error.setData(t, [series.error_m.map((v) => (v == null ? null : v * 1000))]);

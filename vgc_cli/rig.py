@@ -1,0 +1,57 @@
+"""``vgc rig``: the virtual rig, a simulated robot behind the board's serial protocol."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+from .output import fail
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from vgc_core.backends.rig import FAULT_HELP
+
+    p = sub.add_parser(
+        "rig", help="run the virtual rig (a simulated board on a pty or TCP socket)",
+        description="Emulate the robot's motor-controller board: the simulated arm in real "
+                    "time behind docs/serial-protocol.md. Prints the address to give to "
+                    "--serial-port, then serves until interrupted.",
+    )  # fmt: skip
+    p.add_argument("--tcp", action="store_true",
+                   help="listen on a loopback TCP port instead of a pseudo-terminal")  # fmt: skip
+    p.add_argument("--port", type=int, default=0, help="with --tcp: the port (default: free)")
+    p.add_argument("--tracker-hz", type=float, default=80.0, help="tip tracker rate (80)")
+    p.add_argument("--tracker-noise", type=float, default=1e-4, help="tracker noise σ, m")
+    p.add_argument("--counts-per-m", type=int, default=1_000_000, help="encoder resolution")
+    p.add_argument("--fault", action="append", default=[], metavar="KIND=VALUE",
+                   help=f"inject a fault (repeatable): {FAULT_HELP}")  # fmt: skip
+    p.set_defaults(handler=execute)
+
+
+def execute(args: argparse.Namespace) -> int:
+    from vgc_core.backends.rig import RigFaults, VirtualRig, parse_fault
+
+    faults = RigFaults()
+    try:
+        for text in args.fault:
+            parse_fault(text, faults)
+        if not 1 <= args.tracker_hz <= 1000:
+            raise ValueError(f"--tracker-hz {args.tracker_hz} is not allowed: 1 to 1000 Hz")
+        if args.counts_per_m <= 0:
+            raise ValueError(f"--counts-per-m {args.counts_per_m} is not allowed: > 0")
+    except ValueError as err:
+        return fail(str(err))
+    rig = VirtualRig(counts_per_m=args.counts_per_m, tracker_hz=args.tracker_hz,
+                     tracker_noise_m=args.tracker_noise, faults=faults)  # fmt: skip
+    address = rig.open_tcp(args.port) if args.tcp else rig.open_pty()
+    print(address, flush=True)  # the first stdout line: what --serial-port takes
+    sys.stderr.write(rig.describe() + "\n")
+    signal.signal(signal.SIGTERM, lambda *_: rig.request_stop())
+    try:
+        rig.run()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        rig.stop()
+    return 0

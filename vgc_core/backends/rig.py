@@ -1,0 +1,404 @@
+"""The virtual rig: a motor-controller board emulated in software, speaking the wire
+protocol (docs/serial-protocol.md) over a pseudo-terminal or a loopback TCP socket.
+
+Behind the protocol runs the simulated arm in real time: commands set the six motor
+voltages (held between commands), the plant integrates to the wall clock in 1 ms steps,
+encoders quantise rod lengths to ``counts_per_m``, and a tracker samples the tip at
+``tracker_hz`` with Gaussian noise and its own timestamps. The board's watchdog zeroes
+the outputs and latches a fault when commands stop. Faults can be injected (``RigFaults``)
+so that the host's handling of each is tested without hardware.
+
+It needs no pyserial: the rig owns the master side of a pty (``os.openpty``) or a
+listening socket; the host opens the other side with pyserial as it would a real board.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import random
+import select
+import socket
+import threading
+import time
+import tty
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import serial_protocol as sp
+from ..geometry import Geometry
+from ..kinematics import rod_lengths, tip_position
+from .simulator import Simulator
+
+__all__ = ["VirtualRig", "RigFaults", "parse_fault"]
+
+PLANT_STEP_S = 1e-3
+
+
+@dataclass
+class RigFaults:
+    """Faults to inject (times are seconds since the first motion command)."""
+
+    drop: float = 0.0
+    """Probability that an outgoing frame is not sent."""
+    corrupt: float = 0.0
+    """Probability that one byte of an outgoing frame is flipped."""
+    delay_ms: float = 0.0
+    """Extra delay before every reply."""
+    stall_at: float | None = None
+    """From this time on the board reads commands but answers nothing (a hung board)."""
+    vanish_at: float | None = None
+    """At this time the port disappears (the pty or socket is closed)."""
+    tracker_dropout: tuple[float, float] | None = None
+    """(start, duration): the tracker reports invalid samples in this window."""
+    board_fault_at: float | None = None
+    """At this time the board latches a DRIVE fault (outputs zeroed)."""
+
+    def describe(self) -> str:
+        active = {k: v for k, v in self.__dict__.items() if v not in (0.0, None)}
+        return ", ".join(f"{k}={v}" for k, v in active.items()) or "none"
+
+
+FAULT_HELP = ("drop=P, corrupt=P, delay=MS, stall=T, vanish=T, tracker-dropout=T:DURATION, "
+              "board-fault=T (P a probability, T seconds after the first motion command)")  # fmt: skip
+
+
+def parse_fault(text: str, faults: RigFaults) -> None:
+    """Apply one ``--fault`` option (``kind=value``) to ``faults``; ValueError if bad."""
+    kind, _, value = text.partition("=")
+    try:
+        if kind in ("drop", "corrupt"):
+            p = float(value)
+            if not 0.0 <= p <= 1.0:
+                raise ValueError
+            setattr(faults, kind, p)
+        elif kind == "delay":
+            faults.delay_ms = float(value)
+        elif kind in ("stall", "vanish", "board-fault"):
+            attr = {"stall": "stall_at", "vanish": "vanish_at", "board-fault": "board_fault_at"}
+            setattr(faults, attr[kind], float(value))
+        elif kind == "tracker-dropout":
+            start, _, duration = value.partition(":")
+            faults.tracker_dropout = (float(start), float(duration or "1"))
+        else:
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"--fault {text!r} is not allowed: expected one of {FAULT_HELP}") from None
+
+
+@dataclass
+class _Board:
+    """What the board knows and holds (its registers, in SI units)."""
+
+    watchdog_ms: int = 50
+    volts: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    homed: bool = False
+    fault: int = 0
+    watchdog_tripped: bool = False
+    last_command: float = 0.0
+    outputs_on: bool = False
+    home_counts: np.ndarray = field(default_factory=lambda: np.zeros(6, dtype=np.int64))
+
+
+class VirtualRig:
+    """The emulated board and arm. ``open_pty()`` or ``open_tcp()``, then ``run()`` (or
+    ``start()`` for a background thread) until ``stop()``."""
+
+    def __init__(
+        self,
+        simulator: Simulator | None = None,
+        *,
+        counts_per_m: int = 1_000_000,
+        tracker_hz: float = 80.0,
+        tracker_noise_m: float = 1e-4,
+        voltage_limit_v: float = 24.0,
+        faults: RigFaults | None = None,
+        seed: int = 0,
+    ) -> None:
+        self.sim = simulator or Simulator()
+        self.geometry: Geometry = self.sim.geometry
+        self.counts_per_m = int(counts_per_m)
+        self.tracker_hz = float(tracker_hz)
+        self.tracker_noise_m = float(tracker_noise_m)
+        self.voltage_limit_v = float(voltage_limit_v)
+        self.faults = faults or RigFaults()
+        self._rng = random.Random(seed)
+        self._np_rng = np.random.default_rng(seed)
+        self.rod_zero_m = rod_lengths(self.geometry, np.zeros(4))
+        """Rod lengths of the straight arm: the lengths at encoder count zero once homed."""
+        self.board = _Board()
+        self.sim.reset(np.zeros(4))
+        self._decoder = sp.FrameDecoder()
+        self._seq = 0
+        self._fd: int | None = None
+        self._slave_fd: int | None = None
+        self._listener: socket.socket | None = None
+        self._conn: socket.socket | None = None
+        self.address: str | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._t_sim = 0.0
+        self._t0 = time.monotonic()
+        self._motion_t0: float | None = None
+        self._tracker_next = 0.0
+        self._tracker = (np.zeros(3), 0, False)
+        self.commands_applied = 0
+        self.vanished = False
+        self.events: list[tuple[float, str]] = []
+        """(rig time, what happened): watchdog trips, injected faults (for tests)."""
+
+    # -- transports --------------------------------------------------------------
+    def open_pty(self) -> str:
+        """A pseudo-terminal; returns the path the host opens (e.g. /dev/pts/3)."""
+        master, slave = os.openpty()
+        tty.setraw(master)
+        tty.setraw(slave)
+        self._fd, self._slave_fd = master, slave
+        self.address = os.ttyname(slave)
+        return self.address
+
+    def open_tcp(self, port: int = 0) -> str:
+        """A loopback TCP socket; returns the pyserial URL (socket://127.0.0.1:PORT)."""
+        self._listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self._listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self._listener.bind(("127.0.0.1", port))
+        self._listener.listen(1)
+        self.address = f"socket://127.0.0.1:{self._listener.getsockname()[1]}"
+        return self.address
+
+    # -- running -----------------------------------------------------------------
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self.run, name="virtual-rig", daemon=True)
+        self._thread.start()
+
+    def request_stop(self) -> None:
+        """Ask ``run`` to return (safe from a signal handler)."""
+        self._stop.set()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(5)
+        self._close()
+
+    def run(self) -> None:
+        """Serve the host until stopped (or until an injected vanish)."""
+        self._t0 = time.monotonic()
+        while not self._stop.is_set():
+            fd = self._readable_fd()
+            if fd is None:
+                if self.vanished:
+                    return
+                continue
+            ready, _, _ = select.select([fd], [], [], PLANT_STEP_S)
+            now = self.now()
+            self._advance_plant(now)
+            self._check_watchdog(now)
+            self._check_scheduled_faults(now)
+            if self.vanished:
+                return
+            if ready:
+                data = self._read(fd)
+                if data is None:  # the host closed a TCP connection: wait for the next
+                    continue
+                for seq, message in self._decoder.feed(data):
+                    self._handle(seq, message)
+
+    def now(self) -> float:
+        return time.monotonic() - self._t0
+
+    def _readable_fd(self) -> int | None:
+        if self._fd is not None:
+            return self._fd
+        if self._listener is None:
+            return None
+        if self._conn is None:
+            ready, _, _ = select.select([self._listener], [], [], 0.05)
+            if not ready:
+                self._advance_plant(self.now())
+                return None
+            self._conn, _ = self._listener.accept()
+            self._conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        return self._conn.fileno()
+
+    def _read(self, fd: int) -> bytes | None:
+        try:
+            data = os.read(fd, 4096) if self._conn is None else self._conn.recv(4096)
+        except OSError:
+            data = b""
+        if not data and self._conn is not None:
+            self._conn.close()
+            self._conn = None
+            return None
+        return data
+
+    def _write(self, frame: bytes) -> None:
+        if self.faults.drop and self._rng.random() < self.faults.drop:
+            return
+        if self.faults.corrupt and self._rng.random() < self.faults.corrupt:
+            b = bytearray(frame)
+            i = self._rng.randrange(len(b) - 1)
+            b[i] ^= 1 << self._rng.randrange(8)
+            frame = bytes(b)
+        with contextlib.suppress(OSError):
+            if self._conn is not None:
+                self._conn.sendall(frame)
+            elif self._fd is not None:
+                os.write(self._fd, frame)
+
+    def _send(self, message: sp.Message) -> None:
+        if self._stalled():
+            return
+        if self.faults.delay_ms:
+            time.sleep(self.faults.delay_ms / 1000)
+        self._write(sp.encode_frame(message, self._seq))
+        self._seq = (self._seq + 1) & 0xFFFF
+
+    def _close(self) -> None:
+        for fd in (self._fd, self._slave_fd):
+            if fd is not None:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self._fd = self._slave_fd = None
+        for s in (self._conn, self._listener):
+            if s is not None:
+                with contextlib.suppress(OSError):
+                    s.close()
+        self._conn = self._listener = None
+
+    # -- the plant -----------------------------------------------------------------
+    def _advance_plant(self, now: float) -> None:
+        volts = self.board.volts if self.board.outputs_on else np.zeros(6)
+        steps = int((now - self._t_sim) / PLANT_STEP_S)
+        if steps > 200:  # the rig itself was descheduled: do not spend seconds catching up
+            self._t_sim = now - 200 * PLANT_STEP_S
+            steps = 200
+        for _ in range(steps):
+            self.sim.advance(volts, PLANT_STEP_S)
+            self._t_sim += PLANT_STEP_S
+
+    def counts(self) -> tuple[int, ...]:
+        lengths = rod_lengths(self.geometry, self.sim.state[:4])
+        raw = np.rint((lengths - self.rod_zero_m) * self.counts_per_m).astype(np.int64)
+        return tuple(int(v) for v in raw - self.board.home_counts)
+
+    def _tracker_sample(self, now: float) -> tuple[np.ndarray, int, bool]:
+        if now >= self._tracker_next:
+            self._tracker_next = now + 1.0 / self.tracker_hz
+            tip = tip_position(self.geometry, self.sim.state[:4])
+            noisy = tip + self._np_rng.normal(0.0, self.tracker_noise_m, 3)
+            self._tracker = (noisy, int(now * 1e6) & 0xFFFFFFFF, not self._in_dropout(now))
+        return self._tracker
+
+    def _in_dropout(self, now: float) -> bool:
+        window = self.faults.tracker_dropout
+        t = self._since_motion(now)
+        return window is not None and t is not None and window[0] <= t < window[0] + window[1]
+
+    # -- the board -----------------------------------------------------------------
+    def _status(self, now: float) -> int:
+        tip, _, valid = self._tracker_sample(now)
+        st = 0
+        st |= sp.ST_HOMED if self.board.homed else 0
+        st |= sp.ST_TRACKER_VALID if valid and not self._in_dropout(now) else 0
+        st |= sp.ST_FAULT if self.board.fault else 0
+        st |= sp.ST_WATCHDOG if self.board.watchdog_tripped else 0
+        st |= sp.ST_OUTPUTS_ON if self.board.outputs_on else 0
+        return st
+
+    def _telemetry(self, ack_seq: int) -> sp.Telemetry:
+        now = self.now()
+        tip, tip_t, _ = self._tracker_sample(now)
+        return sp.Telemetry(board_time_us=int(now * 1e6) & 0xFFFFFFFF, ack_seq=ack_seq,
+                            counts=self.counts(), tip_m=tuple(float(v) for v in tip),
+                            tip_time_us=tip_t, status=self._status(now))  # fmt: skip
+
+    def _latch(self, code: sp.FaultCode, text: str) -> None:
+        self.board.fault = int(code)
+        self.board.outputs_on = False
+        self.board.volts = np.zeros(6)
+        self.events.append((self.now(), f"fault {code.name}: {text}"))
+        self._send(sp.Fault(code=int(code), text=text))
+
+    def _check_watchdog(self, now: float) -> None:
+        b = self.board
+        if b.outputs_on and now - b.last_command > b.watchdog_ms / 1000.0:
+            b.watchdog_tripped = True
+            self._latch(sp.FaultCode.WATCHDOG,
+                        f"no command for {b.watchdog_ms} ms: outputs zeroed")  # fmt: skip
+
+    def _since_motion(self, now: float) -> float | None:
+        return None if self._motion_t0 is None else now - self._motion_t0
+
+    def _stalled(self) -> bool:
+        t = self._since_motion(self.now())
+        return self.faults.stall_at is not None and t is not None and t >= self.faults.stall_at
+
+    def _check_scheduled_faults(self, now: float) -> None:
+        t = self._since_motion(now)
+        if t is None:
+            return
+        f = self.faults
+        if f.vanish_at is not None and t >= f.vanish_at and not self.vanished:
+            self.vanished = True
+            self.board.outputs_on = False
+            self.events.append((now, "port vanished"))
+            self._close()
+        if f.board_fault_at is not None and t >= f.board_fault_at and not self.board.fault:
+            f.board_fault_at = None  # once
+            self._latch(sp.FaultCode.DRIVE, "motor drive 3 over current (injected)")
+
+    def _handle(self, seq: int, message: sp.Message) -> None:
+        b, now = self.board, self.now()
+        if isinstance(message, sp.Hello):
+            if message.protocol_version != sp.PROTOCOL_VERSION:
+                self._send(sp.Fault(code=int(sp.FaultCode.OTHER),
+                                    text=f"protocol version {message.protocol_version} "
+                                         "not supported"))  # fmt: skip
+                return
+            b.watchdog_ms = message.watchdog_ms or 50
+            caps = sp.CAP_VOLTAGE | sp.CAP_TRACKER | sp.CAP_HOMING
+            self._send(sp.HelloAck(
+                protocol_version=sp.PROTOCOL_VERSION, motors=6, capabilities=caps,
+                counts_per_m=self.counts_per_m,
+                rod_zero_m=tuple(float(v) for v in self.rod_zero_m), watchdog_ms=b.watchdog_ms,
+                voltage_limit_v=self.voltage_limit_v, firmware="vgc-rig 1",
+            ))  # fmt: skip
+        elif isinstance(message, sp.SetVoltages):
+            b.last_command = now
+            if not b.fault and b.homed:
+                volts = np.clip(np.array(message.volts, dtype=float), -self.voltage_limit_v,
+                                self.voltage_limit_v)  # fmt: skip
+                b.volts = volts
+                b.outputs_on = True
+                if self._motion_t0 is None and np.any(volts != 0.0):
+                    self._motion_t0 = now
+                self.commands_applied += 1
+            self._send(self._telemetry(seq))
+        elif isinstance(message, sp.Heartbeat):
+            b.last_command = now
+            self._send(sp.Ack(acked_seq=seq, acked_type=sp.TYPE_HEARTBEAT))
+        elif isinstance(message, sp.ClearFault):
+            b.fault = 0
+            b.watchdog_tripped = False
+            b.last_command = now
+            self._send(sp.Ack(acked_seq=seq, acked_type=sp.TYPE_CLEAR_FAULT))
+        elif isinstance(message, sp.Home):
+            b.home_counts = np.zeros(6, dtype=np.int64)
+            b.home_counts = np.array(self.counts(), dtype=np.int64)
+            b.homed = True
+            self._send(sp.Ack(acked_seq=seq, acked_type=sp.TYPE_HOME))
+        else:  # a board-to-host message sent to the board, or setpoints (not supported)
+            self._send(self._telemetry(seq))
+
+    # -- for tests and the CLI -------------------------------------------------------
+    @property
+    def outputs(self) -> np.ndarray:
+        """The voltages the motors get now (zero when outputs are off)."""
+        return self.board.volts.copy() if self.board.outputs_on else np.zeros(6)
+
+    def describe(self) -> str:
+        return (f"virtual rig at {self.address}: {self.counts_per_m:,} counts/m, tracker "
+                f"{self.tracker_hz:g} Hz (noise {self.tracker_noise_m * 1000:g} mm), watchdog "
+                f"{self.board.watchdog_ms} ms, faults: {self.faults.describe()}")  # fmt: skip

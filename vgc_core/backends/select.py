@@ -1,0 +1,37 @@
+"""``make_backend``: the robot backend named on a command line or in the server settings."""
+
+from __future__ import annotations
+
+from ..errors import InvalidParameter
+from .base import Backend
+
+__all__ = ["make_backend", "BACKENDS"]
+
+BACKENDS = ("sim", "serial")
+
+
+def make_backend(name: str, serial_port: str | None = None, *, watchdog_ms: int = 50,
+                 reply_timeout_ms: float = 20.0) -> Backend:  # fmt: skip
+    """'sim' (the simulator) or 'serial' (the board at ``serial_port``, any pyserial URL).
+    Nothing is opened here: the serial backend connects when a trial prepares."""
+    if name == "sim":
+        if serial_port:
+            raise InvalidParameter("serial_port", serial_port, "only with --backend serial")
+        from .simulator import Simulator
+
+        return Simulator()
+    if name == "serial":
+        if not serial_port:
+            raise InvalidParameter(
+                "serial_port", serial_port,
+                "a pyserial URL with --backend serial (/dev/ttyUSB0, socket://127.0.0.1:PORT)",
+            )  # fmt: skip
+        from .serial_robot import SerialLimits, SerialRobot  # pyserial only when a port opens
+
+        if not (isinstance(watchdog_ms, int) and 5 <= watchdog_ms <= 5000):
+            raise InvalidParameter("watchdog_ms", watchdog_ms, "an integer from 5 to 5000 ms")
+        if not 1.0 <= reply_timeout_ms <= 5000.0:
+            raise InvalidParameter("reply_timeout_ms", reply_timeout_ms, "from 1 to 5000 ms")
+        limits = SerialLimits(reply_timeout_s=reply_timeout_ms / 1000.0)
+        return SerialRobot(serial_port, limits=limits, watchdog_ms=watchdog_ms)
+    raise InvalidParameter("backend", name, " or ".join(BACKENDS))
