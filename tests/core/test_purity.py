@@ -22,3 +22,15 @@ def test_public_names_are_declared():
 
     for name in vgc_core.__all__:
         assert hasattr(vgc_core, name), name
+
+
+def test_the_serial_backend_and_the_rig_load_pyserial_only_when_a_port_opens():
+    code = (
+        "import sys\n"
+        "import vgc_core.backends.serial_robot, vgc_core.backends.rig, vgc_core.backends.select\n"
+        "from vgc_core.backends.select import make_backend\n"
+        "make_backend('serial', '/dev/ttyUSB9')\n"
+        "print('serial' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

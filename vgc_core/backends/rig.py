@@ -98,6 +98,10 @@ class _Board:
     watchdog_tripped: bool = False
     last_command: float = 0.0
     outputs_on: bool = False
+    armed: bool = False
+    """The watchdog runs once a motion command or heartbeat arrived after a Hello."""
+    ack_seq: int = 0
+    """Sequence number of the last motion command applied."""
     home_counts: np.ndarray = field(default_factory=lambda: np.zeros(6, dtype=np.int64))
 
 
@@ -315,6 +319,9 @@ class VirtualRig:
                             tip_time_us=tip_t, status=self._status(now))  # fmt: skip
 
     def _latch(self, code: sp.FaultCode, text: str) -> None:
+        """Latch a fault (only the first since the last ClearFault) and report it."""
+        if self.board.fault:
+            return
         self.board.fault = int(code)
         self.board.outputs_on = False
         self.board.volts = np.zeros(6)
@@ -323,7 +330,7 @@ class VirtualRig:
 
     def _check_watchdog(self, now: float) -> None:
         b = self.board
-        if b.outputs_on and now - b.last_command > b.watchdog_ms / 1000.0:
+        if b.armed and not b.fault and now - b.last_command > b.watchdog_ms / 1000.0:
             b.watchdog_tripped = True
             self._latch(sp.FaultCode.WATCHDOG,
                         f"no command for {b.watchdog_ms} ms: outputs zeroed")  # fmt: skip
@@ -350,14 +357,15 @@ class VirtualRig:
             self._latch(sp.FaultCode.DRIVE, "motor drive 3 over current (injected)")
 
     def _handle(self, seq: int, message: sp.Message) -> None:
+        """The board's side of docs/serial-protocol.md: one answer per command."""
         b, now = self.board, self.now()
         if isinstance(message, sp.Hello):
+            b.outputs_on, b.volts, b.armed = False, np.zeros(6), False  # Hello: safe state
             if message.protocol_version != sp.PROTOCOL_VERSION:
-                self._send(sp.Fault(code=int(sp.FaultCode.OTHER),
-                                    text=f"protocol version {message.protocol_version} "
-                                         "not supported"))  # fmt: skip
+                self._latch(sp.FaultCode.OTHER,
+                            f"protocol version {message.protocol_version} not supported")  # fmt: skip
                 return
-            b.watchdog_ms = message.watchdog_ms or 50
+            b.watchdog_ms = message.watchdog_ms
             caps = sp.CAP_VOLTAGE | sp.CAP_TRACKER | sp.CAP_HOMING
             self._send(sp.HelloAck(
                 protocol_version=sp.PROTOCOL_VERSION, motors=6, capabilities=caps,
@@ -366,31 +374,32 @@ class VirtualRig:
                 voltage_limit_v=self.voltage_limit_v, firmware="vgc-rig 1",
             ))  # fmt: skip
         elif isinstance(message, sp.SetVoltages):
-            b.last_command = now
-            if not b.fault and b.homed:
+            b.last_command, b.armed = now, True
+            if not b.fault:
                 volts = np.clip(np.array(message.volts, dtype=float), -self.voltage_limit_v,
                                 self.voltage_limit_v)  # fmt: skip
-                b.volts = volts
-                b.outputs_on = True
+                b.volts, b.outputs_on, b.ack_seq = volts, True, seq
                 if self._motion_t0 is None and np.any(volts != 0.0):
                     self._motion_t0 = now
                 self.commands_applied += 1
-            self._send(self._telemetry(seq))
+            self._send(self._telemetry(b.ack_seq))
+        elif isinstance(message, sp.SetRodSetpoints):
+            b.last_command, b.armed = now, True
+            if not b.fault:
+                self._latch(sp.FaultCode.OTHER, "rod setpoints are not supported by this board")
+            self._send(self._telemetry(b.ack_seq))
         elif isinstance(message, sp.Heartbeat):
-            b.last_command = now
+            b.last_command, b.armed = now, True
             self._send(sp.Ack(acked_seq=seq, acked_type=sp.TYPE_HEARTBEAT))
         elif isinstance(message, sp.ClearFault):
-            b.fault = 0
-            b.watchdog_tripped = False
-            b.last_command = now
+            b.fault, b.watchdog_tripped, b.last_command = 0, False, now
             self._send(sp.Ack(acked_seq=seq, acked_type=sp.TYPE_CLEAR_FAULT))
         elif isinstance(message, sp.Home):
             b.home_counts = np.zeros(6, dtype=np.int64)
             b.home_counts = np.array(self.counts(), dtype=np.int64)
             b.homed = True
             self._send(sp.Ack(acked_seq=seq, acked_type=sp.TYPE_HOME))
-        else:  # a board-to-host message sent to the board, or setpoints (not supported)
-            self._send(self._telemetry(seq))
+        # Board-to-host messages sent to the board are ignored (no answer).
 
     # -- for tests and the CLI -------------------------------------------------------
     @property

@@ -94,6 +94,9 @@ class SerialRobot:
         """Set by zero_outputs: no further motion command may go out this session."""
         self._owner: int | None = None
         self._silent_since: float | None = None
+        self._used_time: int | None = None
+        self.step_times: list[float] | None = None
+        """Set to a list to collect each step's start (perf_counter), for benchmarks."""
 
     # -- connection ------------------------------------------------------------------
     def connect(self) -> sp.HelloAck:
@@ -152,6 +155,9 @@ class SerialRobot:
                        False, psi, w.g, rods, tip_position(self.geometry, psi),
                        np.array([1.0, 0.0, 0.0]), servo.integral, servo.prev_error,
                        servo.flags, *w.step_args())  # fmt: skip
+        _estimate_config(rods, psi, w.g, w.length, w.rod_jac, w.jtj, w.jtr, w.work, w.step, 1)
+        rod_lengths_batch(self.geometry, np.zeros((2, 4)))
+        tip_position_batch(self.geometry, np.zeros((2, 4)))
 
     def close(self) -> None:
         if self._port is not None:
@@ -215,10 +221,18 @@ class SerialRobot:
                 )
             time.sleep(0.00005)
 
-    def _request(self, message: sp.Message, kind: type, timeout_s: float) -> sp.Message:
-        self._send(message)
-        what = f"to {type(message).__name__} within {timeout_s * 1000:.0f} ms"
-        return self._receive(kind, time.perf_counter() + timeout_s, what=what)
+    def _request(self, message: sp.Message, kind: type, timeout_s: float,
+                 tries: int = 4) -> sp.Message:  # fmt: skip
+        """Send and wait for the answer; a lost frame is sent again (set-up messages are
+        idempotent), ``tries`` times within ``timeout_s`` in all."""
+        what = f"to {type(message).__name__} within {timeout_s * 1000:.0f} ms ({tries} tries)"
+        for attempt in range(tries):
+            self._send(message)
+            deadline = time.perf_counter() + timeout_s / tries
+            answer = self._receive(kind, deadline, give_up=attempt == tries - 1, what=what)
+            if answer is not None:
+                return answer
+        raise AssertionError("unreachable: the last try gives up")
 
     def _check_link(self) -> None:
         bad = self._decoder.crc_errors + self._decoder.framing_errors - self._bad0
@@ -265,6 +279,7 @@ class SerialRobot:
         self._bad0 = self._decoder.crc_errors + self._decoder.framing_errors
         self._gaps0 = self._seq_in.gaps_total
         self._silent_since = None
+        self._used_time = None
         return self._approach(plan)
 
     def _approach(self, plan: TrialPlan) -> np.ndarray:
@@ -317,14 +332,26 @@ class SerialRobot:
         deadline = self._wall0 + k * dt
         while (lag := deadline - time.perf_counter()) > 0:
             time.sleep(lag if lag > 0.0005 else 0)
+        if self.step_times is not None:
+            self.step_times.append(time.perf_counter())
         w = self._work
         psi = self.state[:4].copy()
+        # The servo's derivative and integral run on the time that really passed between
+        # the measurements (the board's clock), not the nominal period: after a late
+        # step, a nominal dt would multiply the derivative kick by the lateness.
+        sample_dt = dt
+        t_now = self._telemetry.board_time_us if self._telemetry is not None else None
+        if t_now is not None and self._used_time is not None:
+            elapsed = ((t_now - self._used_time) & 0xFFFFFFFF) / 1e6
+            if elapsed > 0:
+                sample_dt = min(max(elapsed, 0.2 * dt), 50 * dt)
+        self._used_time = t_now
         lam, kp, kd = _measured_step(
-            controller.packed(), dt, self._rods, self._tip, self._tip_valid, psi, w.g,
+            controller.packed(), sample_dt, self._rods, self._tip, self._tip_valid, psi, w.g,
             rods_des, tip_des, direction, servo.integral, servo.prev_error, servo.flags,
             *w.step_args(),
         )  # fmt: skip
-        self.state[4:] = (psi - self.state[:4]) / dt
+        self.state[4:] = (psi - self.state[:4]) / sample_dt
         self.state[:4] = psi
         lim = self.limits.voltage_v
         volts = tuple(float(min(lim, max(-lim, v))) for v in w.u)

@@ -1,0 +1,138 @@
+"""The virtual rig on a real pseudo-terminal, spoken to byte by byte (pyserial)."""
+
+from __future__ import annotations
+
+import random
+import time
+
+import numpy as np
+import pytest
+import serial
+
+from vgc_core import rod_lengths
+from vgc_core import serial_protocol as sp
+from vgc_core.backends.rig import RigFaults, VirtualRig, parse_fault
+
+
+class Link:
+    """The host end of the pty: send one frame, collect what comes back."""
+
+    def __init__(self, address: str) -> None:
+        self.port = serial.serial_for_url(address, baudrate=1_000_000, timeout=0)
+        self.decoder = sp.FrameDecoder()
+        self.seq = 0
+
+    def send(self, message: sp.Message) -> int:
+        seq = self.seq
+        self.port.write(sp.encode_frame(message, seq))
+        self.seq += 1
+        return seq
+
+    def read(self, seconds: float) -> list[sp.Message]:
+        out, end = [], time.monotonic() + seconds
+        while time.monotonic() < end:
+            data = self.port.read(4096)
+            if data:
+                out += [m for _s, m in self.decoder.feed(data)]
+            else:
+                time.sleep(0.0005)
+        return out
+
+    def ask(self, message: sp.Message, kind: type, seconds: float = 1.0):
+        self.send(message)
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            for m in self.read(0.002):
+                if isinstance(m, kind):
+                    return m
+        raise AssertionError(f"no {kind.__name__} answer to {message}")
+
+
+@pytest.fixture
+def rig():
+    r = VirtualRig(seed=1)
+    address = r.open_pty()
+    r.start()
+    link = Link(address)
+    yield r, link
+    link.port.close()
+    r.stop()
+
+
+def test_handshake_reports_the_board_and_a_wrong_version_latches_a_fault(rig):
+    r, link = rig
+    ack = link.ask(sp.Hello(protocol_version=1, watchdog_ms=80), sp.HelloAck)
+    assert ack.protocol_version == 1 and ack.motors == 6 and ack.watchdog_ms == 80
+    assert ack.capabilities & sp.CAP_VOLTAGE and ack.capabilities & sp.CAP_HOMING
+    assert np.allclose(ack.rod_zero_m, rod_lengths(r.geometry, np.zeros(4)), atol=1e-6)
+    fault = link.ask(sp.Hello(protocol_version=9, watchdog_ms=80), sp.Fault)
+    assert fault.code == sp.FaultCode.OTHER and "version 9" in fault.text
+
+
+def test_the_watchdog_zeroes_the_outputs_and_latches_until_cleared(rig):
+    r, link = rig
+    link.ask(sp.Hello(protocol_version=1, watchdog_ms=50), sp.HelloAck)
+    link.ask(sp.Home(), sp.Ack)
+    t = link.ask(sp.SetVoltages(volts=(2.0,) * 6), sp.Telemetry)
+    assert t.status & sp.ST_OUTPUTS_ON and np.allclose(r.outputs, 2.0)
+    last_command = r.board.last_command
+    fault = None
+    for m in link.read(0.3):  # the host falls silent
+        if isinstance(m, sp.Fault):
+            fault = m
+    assert fault is not None and fault.code == sp.FaultCode.WATCHDOG
+    tripped_at = next(t for t, what in r.events if "WATCHDOG" in what)
+    assert 0.045 <= tripped_at - last_command <= 0.065  # within the 50 ms watchdog
+    assert np.all(r.outputs == 0)
+    # Latched: commands are answered but ignored until ClearFault.
+    t = link.ask(sp.SetVoltages(volts=(3.0,) * 6), sp.Telemetry)
+    assert t.status & sp.ST_FAULT and t.status & sp.ST_WATCHDOG and np.all(r.outputs == 0)
+    link.ask(sp.ClearFault(), sp.Ack)
+    t = link.ask(sp.SetVoltages(volts=(3.0,) * 6), sp.Telemetry)
+    assert not t.status & sp.ST_FAULT and np.allclose(r.outputs, 3.0)
+
+
+def test_encoders_count_rod_lengths_and_the_tracker_samples_at_its_rate(rig):
+    r, link = rig
+    ack = link.ask(sp.Hello(protocol_version=1, watchdog_ms=1000), sp.HelloAck)
+    link.ask(sp.Home(), sp.Ack)
+    volts = (1.5, -1.5, 0.5, 0.0, 1.0, -1.0)
+    stamps, start = set(), time.monotonic()
+    while time.monotonic() - start < 0.6:  # constant volts: the arm bends and settles
+        t = link.ask(sp.SetVoltages(volts=volts), sp.Telemetry)
+        stamps.add(t.tip_time_us)
+        time.sleep(0.001)
+    elapsed = time.monotonic() - start
+    assert 0.5 * 80 * elapsed <= len(stamps) <= 1.5 * 80 * elapsed  # ~80 Hz tracker samples
+    t = link.ask(sp.SetVoltages(volts=volts), sp.Telemetry)
+    measured = np.array(sp.rod_lengths(t.counts, ack.counts_per_m, ack.rod_zero_m))
+    assert np.abs(measured - np.array(ack.rod_zero_m)).max() > 1e-4  # the rods moved
+    assert all(isinstance(c, int) for c in t.counts)
+    # Quantisation: the counts are the rod lengths rounded to 1 um (checked on the rig's
+    # own state, which keeps moving between a reply and a look from here).
+    r.stop()
+    truth = rod_lengths(r.geometry, r.sim.state[:4])
+    counted = np.array(sp.rod_lengths(r.counts(), ack.counts_per_m, ack.rod_zero_m))
+    assert np.abs(counted - truth).max() <= 0.5e-6 + 1e-12
+
+
+def test_noise_on_the_line_never_stops_the_rig(rig):
+    r, link = rig
+    rng = random.Random(3)
+    for _ in range(200):
+        link.port.write(bytes(rng.randrange(256) for _ in range(rng.randrange(1, 300))))
+    link.port.write(b"\x00")
+    ack = link.ask(sp.Hello(protocol_version=1, watchdog_ms=50), sp.HelloAck)
+    assert ack.motors == 6
+    assert r._thread.is_alive() and r._decoder.framing_errors + r._decoder.crc_errors > 0
+
+
+def test_fault_options_parse_or_say_what_is_allowed():
+    f = RigFaults()
+    for text in ("drop=0.1", "corrupt=0.05", "delay=30", "stall=2", "vanish=1.5",
+                 "tracker-dropout=1:0.5", "board-fault=2"):  # fmt: skip
+        parse_fault(text, f)
+    assert f.drop == 0.1 and f.tracker_dropout == (1.0, 0.5) and f.board_fault_at == 2.0
+    for bad in ("drop=2", "explode=1", "stall=soon"):
+        with pytest.raises(ValueError, match="is not allowed: expected one of"):
+            parse_fault(bad, f)
