@@ -31,6 +31,7 @@ def test_the_server_drives_the_rig_and_recovers_from_a_board_fault(tmp_path):
                 assert second["status"] == "completed", second["result"]["reason"]
                 with Recording.open(server.recordings / second["recording"]) as rec:
                     assert rec.metadata["backend"] == "serial"
-                assert c.get("/api/robot").json()["description"]["board"]["firmware"]
+                board = c.get("/api/robot").json()["description"]
+                assert board["board"]["firmware"] and board["state"]["homed"]  # calibration
         finally:
             stop_server(server)

@@ -408,6 +408,13 @@ class SerialRobot:
                 "counts_per_m": hello.counts_per_m, "watchdog_ms": hello.watchdog_ms,
                 "voltage_limit_v": hello.voltage_limit_v,
             },
+            "state": None if self._telemetry is None else {
+                "homed": bool(self._telemetry.status & sp.ST_HOMED),
+                "fault_latched": bool(self._telemetry.status & sp.ST_FAULT),
+                "tracker_valid": bool(self._telemetry.status & sp.ST_TRACKER_VALID),
+                "outputs_on": bool(self._telemetry.status & sp.ST_OUTPUTS_ON),
+            },
+            "connected": self.connected,
             "limits": self.limits.__dict__,
             "link": {"frames_ok": self._decoder.frames_ok, "crc_errors": self._decoder.crc_errors,
                      "framing_errors": self._decoder.framing_errors,
