@@ -134,6 +134,9 @@ class TuneResult:
     """The paper's gains for the path (the search starts there)."""
     start_mean_S: float | None
     history: list[float]
+    at_bounds: list[str] = field(default_factory=list)
+    """Gains that ended within 1% (in log) of the search range's edge: the optimum may
+    lie outside it (widen SPAN_DECADES to know)."""
 
     def to_dict(self) -> dict[str, object]:
         return dict(self.__dict__)
@@ -204,6 +207,8 @@ def tune(
         start_gains={n: float(getattr(paper, n)) for n in names},
         start_mean_S=float(first[0]) if first is not None and first[3] == 1.0 else None,
         history=found.history,
+        at_bounds=[n for n, v, lo, hi in zip(names, found.x, lower, upper, strict=True)
+                   if min(v - lo, hi - v) < 0.01 * (hi - lo)],
     )  # fmt: skip
 
 

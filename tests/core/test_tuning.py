@@ -63,6 +63,18 @@ def test_pid_and_vg_get_the_same_budget_and_never_end_worse_than_the_papers_gain
         assert set(r.gains) == ({"kp", "ki", "kd"} if r.controller == "pid" else {"k1", "ki", "k2"})
 
 
+def test_gains_that_end_at_the_edge_of_the_range_are_flagged():
+    from vgc_core.tuning import SPAN_DECADES
+    from vgc_core.tuning import tune as tune_
+
+    r = tune_("circle", "pid", 48, duration_s=1.0)
+    for name in r.at_bounds:
+        ratio = np.log10(r.gains[name] / r.start_gains[name])
+        assert abs(abs(ratio) - SPAN_DECADES) < 0.03 * 2 * SPAN_DECADES
+    for name in set(r.gains) - set(r.at_bounds):
+        assert abs(np.log10(r.gains[name] / r.start_gains[name])) < SPAN_DECADES * 0.99
+
+
 def test_a_tracking_error_bound_is_respected():
     loose = tune("circle", "pid", 16, duration_s=1.0)
     bound = loose.rms_error_m * 0.8
