@@ -29,6 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rate", type=float, default=1000.0, help="control rate, Hz (1000)")
     p.add_argument("--max-rms-error", type=float, metavar="M",
                    help="only gains with an RMS error of at most M metres count")  # fmt: skip
+    p.add_argument("--span", type=float, default=1.5, metavar="DECADES",
+                   help="search the paper's gains x 10^(+-DECADES) (default 1.5)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="search seed (default 0)")
     p.add_argument("--json", action="store_true", help="print the results as one JSON line")
     p.set_defaults(handler=execute)
@@ -64,7 +66,7 @@ def execute(args: argparse.Namespace) -> int:
                 results[controller] = tune(
                     args.path, controller, args.budget, duration_s=args.duration,
                     rate_hz=args.rate, max_rms_error_m=args.max_rms_error, seed=args.seed,
-                    progress=progress,
+                    span_decades=args.span, progress=progress,
                 )  # fmt: skip
             finally:
                 progress.close()

@@ -130,13 +130,14 @@ class TuneResult:
     budget: int
     seed: int
     max_rms_error_m: float | None
+    span_decades: float
     start_gains: dict[str, float]
     """The paper's gains for the path (the search starts there)."""
     start_mean_S: float | None
     history: list[float]
     at_bounds: list[str] = field(default_factory=list)
     """Gains that ended within 1% (in log) of the search range's edge: the optimum may
-    lie outside it (widen SPAN_DECADES to know)."""
+    lie outside it (widen ``span_decades`` to know)."""
 
     def to_dict(self) -> dict[str, object]:
         return dict(self.__dict__)
@@ -163,6 +164,7 @@ def tune(
     max_rms_error_m: float | None = None,
     seed: int = 0,
     population: int = 16,
+    span_decades: float = SPAN_DECADES,
     simulator: Simulator | None = None,
     progress: Progress | None = None,
 ) -> TuneResult:
@@ -176,7 +178,9 @@ def tune(
     kind = plan.path.kind
     paper = paper_gains(kind, controller)
     start = np.log10([getattr(paper, n) for n in GAIN_NAMES[controller]])
-    lower, upper = start - SPAN_DECADES, start + SPAN_DECADES
+    if not (math.isfinite(span_decades) and 0.1 <= span_decades <= 6):
+        raise InvalidParameter("span_decades", span_decades, "from 0.1 to 6 decades")
+    lower, upper = start - span_decades, start + span_decades
     stride = sample_stride(plan.dt)
     scored: dict[bytes, np.ndarray] = {}
 
@@ -203,7 +207,7 @@ def tune(
         rms_error_m=float(best[1]) if feasible and best is not None else None,
         max_error_m=float(best[2]) if feasible and best is not None else None,
         evaluations=found.evaluations, budget=budget, seed=seed,
-        max_rms_error_m=max_rms_error_m,
+        max_rms_error_m=max_rms_error_m, span_decades=span_decades,
         start_gains={n: float(getattr(paper, n)) for n in names},
         start_mean_S=float(first[0]) if first is not None and first[3] == 1.0 else None,
         history=found.history,
