@@ -85,4 +85,8 @@ def execute(args: argparse.Namespace) -> int:
             f"{c.upper()} on the {r.path_kind}: {gains}; {s}{err}; "
             f"{r.evaluations} of {r.budget} trials (the paper's {start}: mean S {was})"
         )
+        if r.at_bounds:
+            print(f"  note: {', '.join(r.at_bounds)} ended at the edge of the search range "
+                  f"(the paper's value x 10^±{r.span_decades:g}): the optimum may lie beyond "
+                  "(try a larger --span)")  # fmt: skip
     return 0
