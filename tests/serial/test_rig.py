@@ -136,3 +136,35 @@ def test_fault_options_parse_or_say_what_is_allowed():
     for bad in ("drop=2", "explode=1", "stall=soon"):
         with pytest.raises(ValueError, match="is not allowed: expected one of"):
             parse_fault(bad, f)
+
+
+def test_mutated_valid_frames_never_stop_the_rig_or_get_applied(rig):
+    """Valid command frames with bytes flipped, cut or spliced: the rig rejects every
+    damaged one (its CRC), keeps serving, and never applies a damaged motion command."""
+    r, link = rig
+    link.ask(sp.Hello(protocol_version=1, watchdog_ms=1000), sp.HelloAck)
+    link.ask(sp.Home(), sp.Ack)
+    rng = random.Random(11)
+    good = sp.encode_frame(sp.SetVoltages(volts=(0.5,) * 6), 99)
+    applied_before = r.commands_applied
+    sent = 0
+    for _ in range(300):
+        frame = bytearray(good[:-1])  # without its delimiter
+        kind = rng.randrange(3)
+        if kind == 0:
+            frame[rng.randrange(len(frame))] ^= 1 << rng.randrange(8)
+        elif kind == 1:
+            del frame[rng.randrange(1, len(frame)) :]
+        else:
+            frame[rng.randrange(len(frame))] = rng.randrange(1, 256)
+        if bytes(frame) == good[:-1]:
+            continue  # a "mutation" that changed nothing is still a valid frame
+        sent += 1
+        link.port.write(bytes(frame) + b"\x00")
+    link.read(0.2)
+    assert r._thread.is_alive()
+    assert r.commands_applied == applied_before  # nothing damaged was applied
+    # every damaged frame counted (a flip that makes a 0x00 splits one frame into two)
+    assert r._decoder.crc_errors + r._decoder.framing_errors >= sent > 250
+    t = link.ask(sp.SetVoltages(volts=(0.25,) * 6), sp.Telemetry)
+    assert np.allclose(r.outputs, 0.25) and not t.status & sp.ST_FAULT
