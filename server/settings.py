@@ -34,6 +34,7 @@ class Settings:
     """The board's pyserial URL with backend 'serial'."""
     watchdog_ms: int = 50
     reply_timeout_ms: float = 20.0
+    rod_speed_limit: float = 0.5
     recordings: Path = field(default_factory=lambda: Path("recordings"))
     """Folder every trial is recorded into."""
     token: str | None = None

@@ -87,6 +87,7 @@ class TrialManager:
             settings.serial_port,
             watchdog_ms=settings.watchdog_ms,
             reply_timeout_ms=settings.reply_timeout_ms,
+            rod_speed_limit=settings.rod_speed_limit,
         )
         self._lock = threading.Lock()
         self._trials: dict[str, Trial] = {}

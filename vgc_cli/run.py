@@ -12,6 +12,7 @@ from vgc_core.paths import PATH_KINDS
 from vgc_core.sensitivity import direction_vector
 from vgc_core.spec import TrialSpec
 
+from .backend_options import add_backend_options
 from .output import fail, print_json
 from .progress import ProgressBar
 
@@ -64,27 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="folder the trial is recorded into (default ./recordings)",
     )  # fmt: skip
     p.add_argument("--no-record", action="store_true", help="do not record this trial")
-    p.add_argument(
-        "--backend",
-        default="sim",
-        choices=("sim", "serial"),
-        help="sim (default) or serial: the robot's board (trials run in real time)",
-    )
-    p.add_argument(
-        "--watchdog-ms",
-        type=int,
-        default=50,
-        help="serial: the board zeroes its outputs after this long without a command (default 50)",
-    )
-    p.add_argument(
-        "--reply-timeout-ms",
-        type=float,
-        default=20.0,
-        help="serial: silence from the board longer than this is a fault (20)",
-    )
-    p.add_argument("--serial-port", metavar="URL",
-                   help="the board's pyserial URL with --backend serial (/dev/ttyUSB0, "
-                        "socket://127.0.0.1:PORT, or what `vgc rig` prints)")  # fmt: skip
+    add_backend_options(p)
     p.add_argument(
         "--realtime", action="store_true", help="pace the trial to the wall clock (as the robot)"
     )
@@ -130,6 +111,7 @@ def execute(args: argparse.Namespace) -> int:
             args.serial_port,
             watchdog_ms=args.watchdog_ms,
             reply_timeout_ms=args.reply_timeout_ms,
+            rod_speed_limit=args.rod_speed_limit,
         )
     except InvalidParameter as err:
         return fail(_as_flag(str(err)))

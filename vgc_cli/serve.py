@@ -8,6 +8,7 @@ import sys
 
 from vgc_core import InvalidParameter
 
+from .backend_options import add_backend_options
 from .output import fail
 
 PING_S = 5.0
@@ -20,27 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Start the vgc-lab server on one port.")  # fmt: skip
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8000, help="port (default 8000)")
-    p.add_argument(
-        "--backend",
-        default="sim",
-        choices=("sim", "serial"),
-        help="sim (default) or serial: the robot's board",
-    )
-    p.add_argument(
-        "--watchdog-ms",
-        type=int,
-        default=50,
-        help="serial: the board zeroes its outputs after this long without a command (default 50)",
-    )
-    p.add_argument(
-        "--reply-timeout-ms",
-        type=float,
-        default=20.0,
-        help="serial: silence from the board longer than this is a fault (20)",
-    )
-    p.add_argument(
-        "--serial-port", metavar="URL", help="the board's pyserial URL with --backend serial"
-    )
+    add_backend_options(p)
     p.add_argument("--recordings", default="recordings", metavar="DIR", help="recordings folder")
     p.add_argument(
         "--token", default=os.environ.get("VGC_TOKEN") or None,
@@ -67,6 +48,7 @@ def execute(args: argparse.Namespace) -> int:
             host=args.host, port=args.port, backend=args.backend, recordings=args.recordings,
             token=args.token, serial_port=args.serial_port, watchdog_ms=args.watchdog_ms,
             reply_timeout_ms=args.reply_timeout_ms, scene=args.scene,
+            rod_speed_limit=args.rod_speed_limit,
         )  # fmt: skip
     except InvalidParameter as err:
         return fail(str(err))

@@ -10,8 +10,9 @@ from contextlib import contextmanager
 
 # Timing limits for the tests: this 2-core machine runs the suite, the rig and the host
 # at once, so the defaults (50 ms watchdog, 20 ms silence) are relaxed where a test is
-# not about them; tests of the watchdog and the timeout use the real values.
-RELAXED = ["--watchdog-ms", "400", "--reply-timeout-ms", "150"]
+# not about them (a late step on this plant, 1e4 N/V, can swing a rod past 0.5 m/s);
+# tests of the watchdog and the timeout use the real values.
+RELAXED = ["--watchdog-ms", "400", "--reply-timeout-ms", "150", "--rod-speed-limit", "3"]
 
 
 @contextmanager

@@ -11,7 +11,7 @@ BACKENDS = ("sim", "serial")
 
 
 def make_backend(name: str, serial_port: str | None = None, *, watchdog_ms: int = 50,
-                 reply_timeout_ms: float = 20.0) -> Backend:  # fmt: skip
+                 reply_timeout_ms: float = 20.0, rod_speed_limit: float = 0.5) -> Backend:  # fmt: skip
     """'sim' (the simulator) or 'serial' (the board at ``serial_port``, any pyserial URL).
     Nothing is opened here: the serial backend connects when a trial prepares."""
     if name == "sim":
@@ -32,6 +32,9 @@ def make_backend(name: str, serial_port: str | None = None, *, watchdog_ms: int 
             raise InvalidParameter("watchdog_ms", watchdog_ms, "an integer from 5 to 5000 ms")
         if not 1.0 <= reply_timeout_ms <= 5000.0:
             raise InvalidParameter("reply_timeout_ms", reply_timeout_ms, "from 1 to 5000 ms")
-        limits = SerialLimits(reply_timeout_s=reply_timeout_ms / 1000.0)
+        if not 0.01 <= rod_speed_limit <= 10.0:
+            raise InvalidParameter("rod_speed_limit", rod_speed_limit, "from 0.01 to 10 m/s")
+        limits = SerialLimits(reply_timeout_s=reply_timeout_ms / 1000.0,
+                              rod_speed_m_s=rod_speed_limit)  # fmt: skip
         return SerialRobot(serial_port, limits=limits, watchdog_ms=watchdog_ms)
     raise InvalidParameter("backend", name, " or ".join(BACKENDS))
