@@ -32,10 +32,10 @@ def rss_mb(pid: int) -> float:
 def _browser(url: str, stop: threading.Event, frames: list[int]) -> None:
     from playwright.sync_api import sync_playwright
 
-    from bench.bench_server import CHROMIUM_ARGS
+    from tests.browser import CHROMIUM, CHROMIUM_ARGS
 
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         page = browser.new_page(viewport={"width": 1280, "height": 800})
         page.on(
             "websocket",

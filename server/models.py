@@ -10,6 +10,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 __all__ = [
     "Finite", "GainsIn", "PathIn", "TrialCreate", "TrialPublic", "ResultPublic",
     "RecordingPublic", "RobotPublic", "HealthPublic", "SensitivityPublic", "WorkspacePublic",
+    "ReplayOpen", "ReplayChange",
 ]  # fmt: skip
 
 
@@ -153,3 +154,21 @@ class WorkspacePublic(BaseModel):
     direction: list[float]
     tips: list[list[float]]
     lambda_norm: list[float]
+
+
+class ReplayOpen(_Strict):
+    """POST /api/replay: what to show in the 3-D scene instead of the robot."""
+
+    recordings: list[str] = Field(min_length=1, max_length=2,
+                                  description="one or two recording names")  # fmt: skip
+    t: Finite = 0.0
+    speed: Finite = 1.0
+    playing: bool = False
+
+
+class ReplayChange(_Strict):
+    """PATCH /api/replay: scrub, play or pause, or change speed (fields left out stay)."""
+
+    t: Finite | None = None
+    speed: Finite | None = Field(None, description="0.1 to 10 (x real time)")
+    playing: bool | None = None

@@ -2,10 +2,10 @@
 // the desired path, S(k), |Λ|, kp, kd), the headline numbers of `vgc compare`, exports,
 // and both trials replayed together in 3-D (B as a translucent ghost).
 import { api } from "./api.js";
+import { esc } from "./html.js";
 import { COLORS, PlotGroup, mainPlane, project } from "./plots.js";
 
 const $ = (id) => document.getElementById(id);
-const esc = (s) => String(s).replace(/[&<>"]/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" })[c]);
 const q = (a, b) => `a=${encodeURIComponent(a)}&b=${encodeURIComponent(b)}`;
 
 export class CompareView {

@@ -2,6 +2,7 @@
 // the 3-D scene with its signals plotted under a cursor that follows the timeline;
 // download; delete (with confirmation); tick two to compare.
 import { api } from "./api.js";
+import { esc } from "./html.js";
 import { PlotGroup } from "./plots.js";
 
 const $ = (id) => document.getElementById(id);
@@ -9,7 +10,6 @@ const fmtS = (v) => (v == null ? "–" : v.toExponential(2));
 const pad = (n) => String(n).padStart(2, "0");
 /** "12-12 22:35" (local time; the full name and date are in the row's tooltip). */
 const stamp = (d) => `${pad(d.getMonth() + 1)}-${pad(d.getDate())} ${pad(d.getHours())}:${pad(d.getMinutes())}`;
-const esc = (s) => String(s).replace(/[&<>"]/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" })[c]);
 
 export class RecordingsView {
   constructor(ui, replay) {

@@ -8,32 +8,17 @@ Replay neither moves the robot nor changes data, so it needs no token.
 from __future__ import annotations
 
 from fastapi import APIRouter, Request
-from pydantic import Field
 
 from vgc_core import VgcError
 from vgc_core.recording import resolve_recording
 
 from ..errors import ErrorBody, SceneUnavailable, TrialConflict
-from ..models import Finite, _Strict
-from ..replay import SPEED_RANGE, Replay
+from ..models import ReplayChange, ReplayOpen
+from ..replay import Replay
 
 router = APIRouter(prefix="/api/replay", tags=["replay"])
 _ERR = {404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}}
 _IDLE = {"active": False}
-
-
-class ReplayOpen(_Strict):
-    recordings: list[str] = Field(min_length=1, max_length=2,
-                                  description="one or two recording names")  # fmt: skip
-    t: Finite = 0.0
-    speed: Finite = 1.0
-    playing: bool = False
-
-
-class ReplayChange(_Strict):
-    t: Finite | None = None
-    speed: Finite | None = Field(None, description=f"{SPEED_RANGE[0]} to {SPEED_RANGE[1]}")
-    playing: bool | None = None
 
 
 def _scene(request: Request):

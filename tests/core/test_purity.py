@@ -6,6 +6,12 @@ import subprocess
 import sys
 
 
+def _python(code: str) -> str:
+    """stdout of ``code`` in a fresh interpreter (nothing imported beforehand)."""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return out.stdout.strip()
+
+
 def test_importing_vgc_core_loads_no_web_or_serial_modules():
     code = (
         "import sys, vgc_core\n"
@@ -13,8 +19,7 @@ def test_importing_vgc_core_loads_no_web_or_serial_modules():
         " 'vgc_cli') if m in sys.modules]\n"
         "print(','.join(bad))\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == ""
+    assert _python(code) == ""
 
 
 def test_public_names_are_declared():
@@ -32,5 +37,4 @@ def test_the_serial_backend_and_the_rig_load_pyserial_only_when_a_port_opens():
         "make_backend('serial', '/dev/ttyUSB9')\n"
         "print('serial' in sys.modules)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+    assert _python(code) == "False"

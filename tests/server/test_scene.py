@@ -7,12 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
+from tests.browser import CHROMIUM, CHROMIUM_ARGS
 from tests.server.conftest import wait_status
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--no-first-run", "--disable-sync"]  # fmt: skip
 
 
 def test_scene_shows_the_arm_at_rest_then_the_trial_path_and_trail(server):
@@ -42,7 +41,7 @@ def test_the_viser_page_connects_through_the_api_port_and_draws(server):
     with server.client() as c:
         c.post("/api/trials", json={"path": {"kind": "circle"}, "duration_s": 8})
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS)
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         page = browser.new_page(viewport={"width": 1280, "height": 800})
         logs: list[str] = []
         sockets: list[str] = []

@@ -282,10 +282,14 @@ class VirtualRig:
             self.sim.advance(volts, PLANT_STEP_S)
             self._t_sim += PLANT_STEP_S
 
-    def counts(self) -> tuple[int, ...]:
+    def _raw_counts(self) -> np.ndarray:
+        """Encoder counts before homing: rod length over the straight arm's, quantised."""
         lengths = rod_lengths(self.geometry, self.sim.state[:4])
-        raw = np.rint((lengths - self.rod_zero_m) * self.counts_per_m).astype(np.int64)
-        return tuple(int(v) for v in raw - self.board.home_counts)
+        return np.rint((lengths - self.rod_zero_m) * self.counts_per_m).astype(np.int64)
+
+    def counts(self) -> tuple[int, ...]:
+        """What the encoders report (relative to where the board was homed)."""
+        return tuple(int(v) for v in self._raw_counts() - self.board.home_counts)
 
     def _tracker_sample(self, now: float) -> tuple[np.ndarray, int, bool]:
         if now >= self._tracker_next:
@@ -301,11 +305,11 @@ class VirtualRig:
         return window is not None and t is not None and window[0] <= t < window[0] + window[1]
 
     # -- the board -----------------------------------------------------------------
-    def _status(self, now: float) -> int:
-        tip, _, valid = self._tracker_sample(now)
+    def _status(self, now: float, tracker_valid: bool) -> int:
         st = 0
         st |= sp.ST_HOMED if self.board.homed else 0
-        st |= sp.ST_TRACKER_VALID if valid and not self._in_dropout(now) else 0
+        # A sample taken before a dropout began is invalid from the dropout on.
+        st |= sp.ST_TRACKER_VALID if tracker_valid and not self._in_dropout(now) else 0
         st |= sp.ST_FAULT if self.board.fault else 0
         st |= sp.ST_WATCHDOG if self.board.watchdog_tripped else 0
         st |= sp.ST_OUTPUTS_ON if self.board.outputs_on else 0
@@ -313,10 +317,10 @@ class VirtualRig:
 
     def _telemetry(self, ack_seq: int) -> sp.Telemetry:
         now = self.now()
-        tip, tip_t, _ = self._tracker_sample(now)
+        tip, tip_t, valid = self._tracker_sample(now)
         return sp.Telemetry(board_time_us=int(now * 1e6) & 0xFFFFFFFF, ack_seq=ack_seq,
                             counts=self.counts(), tip_m=tuple(float(v) for v in tip),
-                            tip_time_us=tip_t, status=self._status(now))  # fmt: skip
+                            tip_time_us=tip_t, status=self._status(now, valid))  # fmt: skip
 
     def _latch(self, code: sp.FaultCode, text: str) -> None:
         """Latch a fault (only the first since the last ClearFault) and report it."""
@@ -395,8 +399,7 @@ class VirtualRig:
             b.fault, b.watchdog_tripped, b.last_command = 0, False, now
             self._send(sp.Ack(acked_seq=seq, acked_type=sp.TYPE_CLEAR_FAULT))
         elif isinstance(message, sp.Home):
-            b.home_counts = np.zeros(6, dtype=np.int64)
-            b.home_counts = np.array(self.counts(), dtype=np.int64)
+            b.home_counts = self._raw_counts()
             b.homed = True
             self._send(sp.Ack(acked_seq=seq, acked_type=sp.TYPE_HOME))
         # Board-to-host messages sent to the board are ignored (no answer).

@@ -82,6 +82,7 @@ class SerialRobot:
         """[psi estimate (4), psi rate estimate (4)] for status views."""
         self._work = MeasuredStepWork(self.geometry)
         self._telemetry: sp.Telemetry | None = None
+        self._rod_zero = np.zeros(6)
         self._rods = np.zeros(6)
         self._tip = np.zeros(3)
         self._tip_valid = False
@@ -128,6 +129,7 @@ class SerialRobot:
             raise BackendFault(f"the board has {hello.motors} motors and capabilities "
                                f"{hello.capabilities:#x}; vgc-lab needs 6 motors in voltage mode")  # fmt: skip
         self.hello = hello
+        self._rod_zero = np.array(hello.rod_zero_m)
         telemetry = self._request(sp.SetVoltages(volts=(0.0,) * 6), sp.Telemetry, 0.5)
         if telemetry.status & sp.ST_FAULT:
             self._request(sp.ClearFault(), sp.Ack, 0.5)
@@ -229,10 +231,10 @@ class SerialRobot:
         for attempt in range(tries):
             self._send(message)
             deadline = time.perf_counter() + timeout_s / tries
-            answer = self._receive(kind, deadline, give_up=attempt == tries - 1, what=what)
-            if answer is not None:
+            last = attempt == tries - 1  # the last try raises BackendFault at its deadline
+            answer = self._receive(kind, deadline, give_up=last, what=what)
+            if answer is not None or last:
                 return answer
-        raise AssertionError("unreachable: the last try gives up")
 
     def _check_link(self) -> None:
         bad = self._decoder.crc_errors + self._decoder.framing_errors - self._bad0
@@ -250,9 +252,9 @@ class SerialRobot:
             why = "watchdog" if t.status & sp.ST_WATCHDOG else "a latched fault"
             raise BackendFault(f"the board has stopped its outputs ({why})")
         hello = self.hello
-        rods = np.array(hello.rod_zero_m) + np.array(t.counts, dtype=float) / hello.counts_per_m
+        rods = np.array(sp.rod_lengths(t.counts, hello.counts_per_m, hello.rod_zero_m))
         lim = self.limits
-        travel = np.abs(rods - np.array(hello.rod_zero_m))
+        travel = np.abs(rods - self._rod_zero)
         if np.any(travel > lim.rod_travel_m):
             j = int(np.argmax(travel))
             raise BackendFault(f"rod {j + 1} is {travel[j] * 1000:.1f} mm from its rest length "
@@ -301,17 +303,19 @@ class SerialRobot:
         approach = Controller(gains, ServoSettings(preload_integral=False))
         self._request(sp.Heartbeat(), sp.Ack, 0.5)  # feed the watchdog after the set-up
         self._wall0 = time.perf_counter()
+        c = approach.packed()
         for k in range(len(configs)):
-            self._step(approach, servo, plan.dt, k, rods[k], tips[k], direction[k])
+            self._step(c, servo, plan.dt, k, rods[k], tips[k], direction[k])
         return servo.integral.copy()
 
     def run_block(self, controller: Controller, servo: ServoState, plan: TrialPlan,
                   out: SampleBlock) -> None:  # fmt: skip
         if out.first == 0:
             self._wall0 = time.perf_counter()
+        c = controller.packed()
         for i in range(len(out)):
             k = out.first + i
-            lam, kp, kd = self._step(controller, servo, plan.dt, k, plan.rods_desired[k],
+            lam, kp, kd = self._step(c, servo, plan.dt, k, plan.rods_desired[k],
                                      plan.x_desired[k], plan.direction[k])  # fmt: skip
             w = self._work
             out.x_actual[i] = w.tip
@@ -324,11 +328,12 @@ class SerialRobot:
         out.t[:] = plan.t[k0 : k0 + n]
         out.x_desired[:] = plan.x_desired[k0 : k0 + n]
         out.rods_desired[:] = plan.rods_desired[k0 : k0 + n]
-        out.ki[:] = controller.packed()[C_KI]
+        out.ki[:] = c[C_KI]
 
-    def _step(self, controller: Controller, servo: ServoState, dt: float, k: int,
+    def _step(self, c: np.ndarray, servo: ServoState, dt: float, k: int,
               rods_des: np.ndarray, tip_des: np.ndarray, direction: np.ndarray) -> tuple:  # fmt: skip
-        """One paced control step: compute from the latest measurement, command, read."""
+        """One paced control step (``c``: the packed controller): compute from the latest
+        measurement, command, read."""
         deadline = self._wall0 + k * dt
         while (lag := deadline - time.perf_counter()) > 0:
             time.sleep(lag if lag > 0.0005 else 0)
@@ -347,7 +352,7 @@ class SerialRobot:
                 sample_dt = min(max(elapsed, 0.2 * dt), 50 * dt)
         self._used_time = t_now
         lam, kp, kd = _measured_step(
-            controller.packed(), sample_dt, self._rods, self._tip, self._tip_valid, psi, w.g,
+            c, sample_dt, self._rods, self._tip, self._tip_valid, psi, w.g,
             rods_des, tip_des, direction, servo.integral, servo.prev_error, servo.flags,
             *w.step_args(),
         )  # fmt: skip
