@@ -28,7 +28,9 @@ def create_app(settings: Settings) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         app.state.hub.bind(asyncio.get_running_loop())
-        scene = ArmScene(app.state.manager.backend.geometry) if settings.scene else None
+        scene = None
+        if settings.scene:  # the geometry comes from the robot process (started already)
+            scene = ArmScene(await asyncio.to_thread(lambda: app.state.manager.geometry))
         app.state.scene = scene
         app.state.manager.scene = scene
         yield

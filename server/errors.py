@@ -66,6 +66,12 @@ class SceneUnavailable(VgcError):
     code = "scene_unavailable"
 
 
+class RobotProcessDied(VgcError, RuntimeError):
+    """The robot process ended unexpectedly (the trial it ran is aborted)."""
+
+    code = "robot_process_died"
+
+
 ERRORS: dict[type[VgcError], int] = {
     InvalidParameter: 422,
     UnreachablePath: 422,
@@ -76,6 +82,7 @@ ERRORS: dict[type[VgcError], int] = {
     Unauthorized: 401,
     SceneUnavailable: 409,
     RecordingWriteError: 507,
+    RobotProcessDied: 503,
 }
 """Status code of each error class (the most specific class wins)."""
 

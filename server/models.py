@@ -129,6 +129,9 @@ class RobotPublic(BaseModel):
     config: list[float]
     """Current configuration, rad."""
     trial_id: str | None
+    robot_process: dict[str, object]
+    """The process that runs the loop: pid, the scheduling it obtained ('SCHED_FIFO 10',
+    'nice -10' or 'normal'), blocks the viewers missed, restarts after a crash."""
 
 
 class HealthPublic(BaseModel):

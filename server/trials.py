@@ -1,7 +1,9 @@
 """The trial manager: owns the one robot and runs at most one trial at a time.
 
-A trial runs the core control loop on its own thread, paced to the wall clock, and is
-recorded; requests only start, stop or look. Starting a trial while one runs raises
+The robot itself, its control loop and the recorder live in the robot process
+(``robot_process.py``): a trial is planned and run there, paced to the wall clock, and
+recorded; this side only starts, stops and looks, and feeds each block of samples to
+the telemetry hub and the 3-D scene. Starting a trial while one runs raises
 ``TrialConflict`` (HTTP 409 with the running trial's id). ``stop`` ends a trial at the
 next 10 ms block; ``emergency_stop`` zeroes the outputs at once and aborts it; both
 keep the recording.
@@ -18,13 +20,13 @@ from datetime import UTC, datetime
 
 import numpy as np
 
-from vgc_core import ControlLoop, plan_trial
-from vgc_core.backends.select import make_backend
+from vgc_core.backends.base import SampleBlock
+from vgc_core.geometry import Geometry
 from vgc_core.loop import TrialResult
-from vgc_core.recording import TrialRecorder
 from vgc_core.spec import TrialSpec
 
-from .errors import TrialConflict, UnknownTrial
+from .errors import RobotProcessDied, TrialConflict, UnknownTrial
+from .robot_process import RobotConfig, RobotProcess, TrialStarted
 from .settings import Settings
 from .telemetry import TelemetryHub
 
@@ -41,17 +43,15 @@ class Trial:
     spec: TrialSpec
     created_at: str
     status: str = "planning"
-    loop: ControlLoop | None = None
     result: TrialResult | None = None
     recording: str | None = None
-    thread: threading.Thread | None = field(default=None, repr=False)
-    final_progress: float = 0.0
-    estop_requested: bool = False
-    """An emergency stop arrived while the trial was still being planned."""
+    steps_total: int = 0
+    steps_done: int = 0
+    done: threading.Event = field(default_factory=threading.Event, repr=False)
 
     @property
     def progress(self) -> float:
-        return self.loop.progress if self.loop is not None else self.final_progress
+        return self.steps_done / self.steps_total if self.steps_total else 0.0
 
     def to_public(self) -> dict[str, object]:
         return {
@@ -77,18 +77,17 @@ def _result_dict(result: TrialResult | None) -> dict[str, object] | None:
 
 
 class TrialManager:
-    """Starts, stops and remembers trials on the server's backend."""
+    """Starts, stops and remembers trials on the server's robot."""
 
     def __init__(self, settings: Settings, hub: TelemetryHub) -> None:
         self.settings = settings
         self.hub = hub
-        self.backend = make_backend(
-            settings.backend,
-            settings.serial_port,
-            watchdog_ms=settings.watchdog_ms,
-            reply_timeout_ms=settings.reply_timeout_ms,
-            rod_speed_limit=settings.rod_speed_limit,
-        )
+        config = RobotConfig(
+            backend=settings.backend, serial_port=settings.serial_port,
+            watchdog_ms=settings.watchdog_ms, reply_timeout_ms=settings.reply_timeout_ms,
+            rod_speed_limit=settings.rod_speed_limit, recordings=settings.recordings,
+        )  # fmt: skip
+        self.robot = RobotProcess(config, self._on_block, self._on_finished)
         self._lock = threading.Lock()
         self._trials: dict[str, Trial] = {}
         self._ids = itertools.count(1)
@@ -97,6 +96,15 @@ class TrialManager:
         """The 3-D scene (ArmScene), set by the app when it runs one."""
 
     # -- queries -------------------------------------------------------------------
+    @property
+    def geometry(self) -> Geometry:
+        """The robot's geometry (what the robot process's backend uses)."""
+        return self.robot.geometry
+
+    def describe(self) -> dict[str, object]:
+        """The backend's name, description and the arm's configuration (rad)."""
+        return {"backend": self.robot.backend_name, **self.robot.describe()}
+
     def list(self) -> list[Trial]:
         return list(self._trials.values())
 
@@ -116,58 +124,61 @@ class TrialManager:
     def start(self, spec: TrialSpec, record: bool = True) -> Trial:
         """Plan, open the recording and start the trial; raises before anything moves
         on bad input (InvalidParameter, UnreachablePath, RecordingWriteError)."""
+        self.robot.ensure_ready()
         with self._lock:
             if self.current is not None:
                 raise TrialConflict(self.current.id)
             trial = Trial(id=f"t{next(self._ids)}-{int(time.time())}", spec=spec,
                           created_at=datetime.now(UTC).isoformat())  # fmt: skip
             self._current = trial
+            self._trials[trial.id] = trial
+            try:  # an emergency stop from now on reaches the child after this
+                reply = self.robot.start_trial(trial.id, spec, record)
+            except Exception:
+                self._forget(trial)
+                raise
         try:
-            path = spec.build_path()
-            controller = spec.build_controller()
-            plan = plan_trial(self.backend.geometry, path, spec.rate_hz, spec.duration)
-            loop = ControlLoop(self.backend, controller, plan, realtime=True)
-            recorder = None
-            if record:
-                recorder = TrialRecorder(self.settings.recordings, plan, controller, self.backend,
-                                         realtime=True)  # fmt: skip
-                recorder.open()
-                recorder.on_fault = loop.abort
-                loop.subscribe(recorder)
-                trial.recording = recorder.path.name if recorder.path else None
+            started: TrialStarted = reply.result()
         except Exception:
-            with self._lock:
-                self._trials.pop(trial.id, None)
-                self._current = None
+            self._forget(trial)
             raise
-        with self._lock:
-            trial.loop = loop
-            if trial.estop_requested:  # pressed while we were planning: never move
-                loop.abort("emergency stop")
-        self.hub.set_rate(plan.rate_hz)
-        loop.subscribe(self.hub)
+        trial.recording = started.recording
+        trial.steps_total = started.steps
+        self.hub.set_rate(started.rate_hz)
         if self.scene is not None:
-            self.scene.start_trial(plan.x_desired, f"{controller.kind.upper()} on the {path.kind}")
-            loop.subscribe(self.scene)
-        trial.status = "running"
-        self._trials[trial.id] = trial
-        trial.thread = threading.Thread(target=self._run, args=(trial, recorder),
-                                        name=f"trial-{trial.id}", daemon=True)  # fmt: skip
-        trial.thread.start()
+            label = f"{spec.controller.upper()} on the {spec.path}"
+            self.scene.start_trial(started.desired_path, label)
+        with self._lock:
+            if trial.status == "planning":
+                trial.status = "running"
         self.hub.publish_status(trial.to_public())
         return trial
 
-    def _run(self, trial: Trial, recorder: TrialRecorder | None) -> None:
-        result = trial.loop.run()
-        if recorder is not None:
-            recorder.finish(result)
-            if recorder.error is not None and result.status == "completed":
-                result = _replace(result, status="aborted", reason=recorder.error)
-            result = _replace(result, recording=trial.recording)
+    def _forget(self, trial: Trial) -> None:
+        with self._lock:
+            self._trials.pop(trial.id, None)
+            if self._current is trial:
+                self._current = None
+
+    def _on_block(self, trial_id: str, block: SampleBlock) -> None:
+        trial = self._trials.get(trial_id)
+        if trial is not None:
+            trial.steps_done = block.first + len(block)
+        self.hub(block)
+        if self.scene is not None:
+            self.scene(block)
+
+    def _on_finished(self, trial_id: str, result: TrialResult | RobotProcessDied | None) -> None:
+        trial = self._trials.get(trial_id)
+        if trial is None:
+            return
+        if not isinstance(result, TrialResult):  # the robot process died under it
+            why = str(result) if result is not None else "the server is shutting down"
+            result = TrialResult.rejected(why, trial.spec.build_controller(), {})
+            result = dataclasses.replace(result, status="aborted", recording=trial.recording)
         trial.result = result
-        trial.final_progress = trial.loop.progress
-        trial.loop = None  # the plan and buffers go: memory stays flat over many trials
         trial.status = result.status
+        trial.done.set()
         if self.scene is not None:
             self.scene.end_trial(result.status, result.reason)
         self.hub.publish_status(trial.to_public())
@@ -175,38 +186,24 @@ class TrialManager:
     def stop(self, trial_id: str) -> Trial:
         """End the trial at the next block (status 'stopped')."""
         trial = self.get(trial_id)
-        if trial.status in ("running",) and trial.loop is not None:
+        if trial.status == "running":
             trial.status = "stopping"
-            trial.loop.stop()
+            self.robot.stop()
             self.hub.publish_status(trial.to_public())
         return trial
 
     def emergency_stop(self) -> Trial | None:
         """Zero the motor outputs now and abort the running trial, if any."""
-        self.backend.zero_outputs()
         with self._lock:
             trial = self.current
-            if trial is not None:
-                if trial.loop is not None:
-                    trial.loop.abort("emergency stop")
-                else:
-                    trial.estop_requested = True
+            self.robot.emergency_stop()  # planning included: the trial then never moves
         return trial
 
     def wait(self, trial_id: str, timeout: float | None = None) -> Trial:
         trial = self.get(trial_id)
-        if trial.thread is not None:
-            trial.thread.join(timeout)
+        trial.done.wait(timeout)
         return trial
 
     def shutdown(self) -> None:
-        """Abort a running trial (its recording is finished) and wait for it."""
-        trial = self.current
-        if trial is not None and trial.loop is not None:
-            trial.loop.abort("the server is shutting down")
-            if trial.thread is not None:
-                trial.thread.join(30)
-
-
-def _replace(result: TrialResult, **changes: object) -> TrialResult:
-    return dataclasses.replace(result, **changes)
+        """Abort a running trial (its recording is finished), wait, end the robot process."""
+        self.robot.close()

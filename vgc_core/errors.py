@@ -23,6 +23,19 @@ class VgcError(Exception):
 
     code = "vgc_error"
 
+    def __reduce__(self) -> tuple:
+        # Subclasses take their fields, not a message, in __init__: rebuild from the
+        # message and the fields, so that an error crosses a process boundary intact
+        # (the server's robot process raises them in the web process).
+        return (_rebuild, (type(self), self.args, self.__dict__))
+
+
+def _rebuild(cls: type[VgcError], args: tuple, state: dict) -> VgcError:
+    err = cls.__new__(cls)
+    Exception.__init__(err, *args)
+    err.__dict__.update(state)
+    return err
+
 
 class InvalidParameter(VgcError, ValueError):
     """A parameter is outside its allowed range or of the wrong kind."""

@@ -65,7 +65,7 @@ def sensitivity(
     direction: str = "x",
 ) -> dict[str, object]:
     """Lambda (Eq. 8) at a configuration for a moving direction (x, y, z or dx,dy,dz)."""
-    s = velocity_sensitivity(request.app.state.manager.backend.geometry, config, direction)
+    s = velocity_sensitivity(request.app.state.manager.geometry, config, direction)
     return {"config": config, "direction": s.direction.tolist(), "lambda": s.vector.tolist(),
             "lambda_norm": s.norm}  # fmt: skip
 
@@ -83,7 +83,7 @@ def workspace(
         raise InvalidParameter(
             "points", points, "at most 21 with plane=all (200,000 configurations)"
         )
-    m = workspace_map(request.app.state.manager.backend.geometry, direction, points,
+    m = workspace_map(request.app.state.manager.geometry, direction, points,
                       plane=None if plane == "all" else plane)  # fmt: skip
     return {"direction": m.direction.tolist(), "tips": m.tips.tolist(),
             "lambda_norm": m.lambda_norm.tolist()}  # fmt: skip

@@ -38,12 +38,13 @@ def robot(request: Request) -> dict[str, object]:
     """The robot: geometry, backend description and whether a trial is running."""
     manager = request.app.state.manager
     current = manager.current
-    backend = manager.backend
+    robot = manager.describe()
     return {
-        "backend": backend.name,
-        "geometry": backend.geometry.to_dict(),
-        "description": backend.describe(),
+        "backend": robot["backend"],
+        "geometry": manager.geometry.to_dict(),
+        "description": robot["description"],
         "state": "running" if current else "idle",
-        "config": backend.state[:4].tolist(),
+        "config": robot["config"],
         "trial_id": current.id if current else None,
+        "robot_process": {**robot["process"], "restarts": manager.robot.restarts},
     }

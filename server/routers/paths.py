@@ -67,7 +67,7 @@ def plan(body: TrialCreate, request: Request) -> dict[str, object]:
     length and duration, or the reason it cannot run (unreachable, bad values)."""
     spec = spec_from(body)
     spec.build_controller()  # gains are checked too
-    plan = plan_trial(request.app.state.manager.backend.geometry, spec.build_path(),
+    plan = plan_trial(request.app.state.manager.geometry, spec.build_path(),
                       spec.rate_hz, spec.duration)  # fmt: skip
     stride = max(1, int(math.ceil(plan.steps / PREVIEW_POINTS)))
     x = plan.x_desired

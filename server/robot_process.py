@@ -1,0 +1,472 @@
+"""The robot process: the one robot backend and its control loop, in a process of their own.
+
+Why a process: the 1 kHz control loop is Python between compiled steps, and in the web
+server's process it shares the interpreter lock with uvicorn, the telemetry fan-out and
+the viser scene. With ten viewers that sharing alone pushed the loop's p99 lateness from
+0.3 ms to 3 ms (docs/performance.md). Here the loop, the backend (the simulator or the
+serial port) and the recorder live in a child process that does nothing else; the web
+process only sends commands and receives the samples it shows.
+
+Two pipes join them. Commands go down one, each with an id; the child answers each one
+(``reply``) and, unasked, sends ``block`` (every block of samples of the running trial)
+and ``finished`` (its result) up the other, in the order they happened. Blocks queue in
+the child behind a bounded buffer: if the web process stops reading, blocks for the
+viewers are dropped (counted), never the recording and never the loop's pace.
+
+Faults: an emergency stop zeroes the outputs in the child at once, whatever it is doing
+(planning included: the trial then never moves). If the web process dies, the child sees
+its command pipe close, aborts the trial (the recording is finished) and exits. If the
+child dies, the web process marks the trial aborted and starts a new child for the next
+one. The child ignores Ctrl-C (the web process shuts it down in order) and treats
+SIGTERM as "abort and exit".
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import dataclasses
+import itertools
+import math
+import multiprocessing
+import os
+import signal
+import threading
+from collections.abc import Callable
+from concurrent.futures import Future
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vgc_core import ControlLoop, plan_trial
+from vgc_core.backends.base import Backend, SampleBlock
+from vgc_core.backends.select import make_backend
+from vgc_core.errors import VgcError
+from vgc_core.geometry import Geometry
+from vgc_core.loop import TrialResult
+from vgc_core.recording import TrialRecorder
+from vgc_core.spec import TrialSpec
+
+from .errors import RobotProcessDied
+
+__all__ = ["RobotConfig", "RobotProcess", "TrialStarted"]
+
+PATH_POINTS = 4000
+"""Desired-path points sent back for the scene (the whole plan stays in the child)."""
+PENDING_BLOCKS = 200
+"""Blocks (2 s at 100 blocks/s) the child holds for a web process that is not reading."""
+READY_TIMEOUT_S = 60.0
+REPLY_TIMEOUT_S = 120.0
+"""Planning a 2-million-step trial takes seconds; a reply later than this is a fault."""
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """What the child needs to build the backend and record trials (picklable)."""
+
+    backend: str = "sim"
+    serial_port: str | None = None
+    watchdog_ms: int = 50
+    reply_timeout_ms: float = 20.0
+    rod_speed_limit: float = 0.5
+    recordings: Path = Path("recordings")
+
+
+@dataclass(frozen=True)
+class TrialStarted:
+    """The child's answer to a trial that passed planning and started."""
+
+    recording: str | None
+    rate_hz: float
+    steps: int
+    desired_path: np.ndarray
+    """At most PATH_POINTS desired tip positions (m), for the scene."""
+
+
+# ======================================================================== web process side
+class RobotProcess:
+    """The web process's handle on the robot process.
+
+    ``on_block(trial_id, block)`` and ``on_finished(trial_id, result)`` are called on
+    this handle's reader thread, in order; keep them short.
+    """
+
+    def __init__(
+        self,
+        config: RobotConfig,
+        on_block: Callable[[str, SampleBlock], None],
+        on_finished: Callable[[str, TrialResult], None],
+    ) -> None:
+        self.config = config
+        self._on_block = on_block
+        self._on_finished = on_finished
+        self._ctx = multiprocessing.get_context("spawn")  # never fork a threaded server
+        self._ids = itertools.count(1)
+        self._lock = threading.Lock()
+        self._pending: dict[int, Future] = {}
+        self._active: str | None = None
+        """The trial the child runs (started and not finished), if any."""
+        self._closing = False
+        self.restarts = 0
+        self._spawn()
+
+    # -- lifecycle -------------------------------------------------------------------
+    def _spawn(self) -> None:
+        cmd_child, cmd = self._ctx.Pipe(duplex=False)
+        events, events_child = self._ctx.Pipe(duplex=False)
+        self._ready: Future = Future()
+        self._process = self._ctx.Process(
+            target=_child_main, args=(self.config, cmd_child, events_child),
+            name="vgc-robot", daemon=True,
+        )  # fmt: skip
+        self._process.start()
+        cmd_child.close()  # our copies: EOF must reach each side when the other ends
+        events_child.close()
+        self._cmd, self._events = cmd, events
+        self._reader = threading.Thread(target=self._read, args=(events,), name="robot-events",
+                                        daemon=True)  # fmt: skip
+        self._reader.start()
+
+    def _ensure_running(self) -> None:
+        if not self._process.is_alive():
+            self.restarts += 1
+            self._spawn()
+
+    @property
+    def geometry(self) -> Geometry:
+        return self._ready_info()[0]
+
+    @property
+    def backend_name(self) -> str:
+        return self._ready_info()[1]
+
+    @property
+    def pid(self) -> int | None:
+        return self._process.pid
+
+    @property
+    def priority(self) -> str:
+        """The scheduling the child obtained: 'SCHED_FIFO 10', 'nice -10' or 'normal'."""
+        return self._ready_info()[2]
+
+    def _ready_info(self) -> tuple[Geometry, str, str]:
+        return self._ready.result(READY_TIMEOUT_S)
+
+    def close(self, reason: str = "the server is shutting down") -> None:
+        """Abort a running trial (its recording is finished), end the child, wait."""
+        self._closing = True
+        if self._process.is_alive():
+            with contextlib.suppress(OSError):
+                self._send(("quit", 0, reason))
+            self._process.join(30)
+        if self._process.is_alive():
+            self._process.terminate()
+            self._process.join(5)
+        self._reader.join(5)
+
+    # -- commands ----------------------------------------------------------------------
+    def ensure_ready(self) -> None:
+        """Start a new child if the last one died, and wait until it has its backend."""
+        self._ensure_running()
+        self._ready_info()
+
+    def start_trial(self, trial_id: str, spec: TrialSpec, record: bool) -> Future:
+        """Ask the child to plan and start ``spec``. The future holds ``TrialStarted``
+        or the child's error (InvalidParameter, UnreachablePath, RecordingWriteError...).
+        Call ``ensure_ready`` first: this only sends."""
+        with self._lock:
+            self._active = trial_id
+        return self._request("start", trial_id, spec, record)
+
+    def stop(self) -> None:
+        """End the running trial at its next block."""
+        self._send(("stop", 0))
+
+    def emergency_stop(self, reason: str = "emergency stop") -> None:
+        """Zero the outputs now and abort the running or planning trial."""
+        with contextlib.suppress(OSError):  # no child: nothing is driven
+            self._send(("estop", 0, reason))
+
+    def describe(self) -> dict[str, Any]:
+        """The backend's description and the arm's configuration (rad)."""
+        self._ensure_running()
+        return self._request("describe").result(REPLY_TIMEOUT_S)
+
+    # -- plumbing --------------------------------------------------------------------
+    def _request(self, kind: str, *args: object) -> Future:
+        future: Future = Future()
+        with self._lock:
+            req = next(self._ids)
+            self._pending[req] = future
+            try:
+                self._cmd.send((kind, req, *args))
+            except OSError as err:
+                self._pending.pop(req, None)
+                raise RobotProcessDied(f"the robot process is not running ({err})") from None
+        return future
+
+    def _send(self, message: tuple) -> None:
+        with self._lock:
+            self._cmd.send(message)
+
+    def _read(self, events: Connection) -> None:
+        while True:
+            try:
+                message = events.recv()
+            except (EOFError, OSError):
+                break
+            kind = message[0]
+            if kind == "block":
+                self._on_block(message[1], message[2])
+            elif kind == "finished":
+                with self._lock:
+                    self._active = None
+                self._on_finished(message[1], message[2])
+            elif kind == "reply":
+                _, req, ok, payload = message
+                with self._lock:
+                    future = self._pending.pop(req, None)
+                if future is not None:
+                    (future.set_result if ok else future.set_exception)(payload)
+            elif kind == "ready":
+                self._ready.set_result((message[1], message[2], message[3]))
+        self._died()
+
+    def _died(self) -> None:
+        """The child's pipe closed: fail whatever waited on it, end its trial."""
+        self._process.join(5)
+        code = self._process.exitcode
+        err = RobotProcessDied(f"the robot process exited (exit code {code})")
+        if not self._ready.done():
+            self._ready.set_exception(err)
+        with self._lock:
+            pending, self._pending = self._pending, {}
+            active, self._active = self._active, None
+        for future in pending.values():
+            future.set_exception(err)
+        if active is not None:
+            self._on_finished(active, None if self._closing else err)
+
+
+# ============================================================================ child side
+class _Outbox:
+    """Everything the child tells the web process, in order, from one sender thread.
+
+    Blocks beyond PENDING_BLOCKS are dropped (the viewers miss them; the recording,
+    written in this process, does not); replies and results are never dropped."""
+
+    def __init__(self, conn: Connection) -> None:
+        self._conn = conn
+        self._queue: collections.deque = collections.deque()
+        self._blocks = 0
+        self._cv = threading.Condition()
+        self._closed = False
+        self.dropped = 0
+        self._thread = threading.Thread(target=self._run, name="robot-outbox", daemon=True)
+        self._thread.start()
+
+    def put(self, message: tuple) -> None:
+        with self._cv:
+            if message[0] == "block":
+                if self._blocks >= PENDING_BLOCKS:
+                    self.dropped += 1
+                    return
+                self._blocks += 1
+            self._queue.append(message)
+            self._cv.notify()
+
+    def reply(self, req: int, ok: bool, payload: object) -> None:
+        self.put(("reply", req, ok, payload))
+
+    def close(self) -> None:
+        """Send what is queued, then stop."""
+        with self._cv:
+            self._closed = True
+            self._cv.notify()
+        self._thread.join(10)
+
+    def _run(self) -> None:
+        while True:
+            with self._cv:
+                while not self._queue and not self._closed:
+                    self._cv.wait()
+                if not self._queue:
+                    return
+                message = self._queue.popleft()
+                if message[0] == "block":
+                    self._blocks -= 1
+            try:
+                self._conn.send(message)
+            except (OSError, ValueError):
+                return  # the web process is gone; the command pipe tells the main thread
+
+
+class _TrialRun:
+    """One trial in the child: plans, then runs the loop, on its own thread."""
+
+    def __init__(
+        self, backend: Backend, config: RobotConfig, outbox: _Outbox, req: int, trial_id: str,
+        spec: TrialSpec, record: bool,
+    ) -> None:  # fmt: skip
+        self.backend = backend
+        self.config = config
+        self.outbox = outbox
+        self.req = req
+        self.trial_id = trial_id
+        self.spec = spec
+        self.record = record
+        self._lock = threading.Lock()
+        self._abort_reason: str | None = None
+        self._stop = False
+        self.loop: ControlLoop | None = None
+        self.thread = threading.Thread(target=self._run, name=f"trial-{trial_id}", daemon=True)
+        self.thread.start()
+
+    def stop(self) -> None:
+        with self._lock:
+            self._stop = True
+            if self.loop is not None:
+                self.loop.stop()
+
+    def abort(self, reason: str) -> None:
+        with self._lock:
+            if self._abort_reason is None:
+                self._abort_reason = reason
+            if self.loop is not None:
+                self.loop.abort(reason)
+
+    def _run(self) -> None:
+        spec = self.spec
+        recorder = None
+        try:
+            path = spec.build_path()
+            controller = spec.build_controller()
+            plan = plan_trial(self.backend.geometry, path, spec.rate_hz, spec.duration)
+            loop = ControlLoop(self.backend, controller, plan, realtime=True)
+            if self.record:
+                recorder = TrialRecorder(self.config.recordings, plan, controller, self.backend,
+                                         realtime=True)  # fmt: skip
+                recorder.open()
+                recorder.on_fault = loop.abort
+                loop.subscribe(recorder)
+        except VgcError as err:
+            self.outbox.reply(self.req, False, err)
+            return
+        except Exception as err:  # noqa: BLE001 - reported to the caller, never lost
+            self.outbox.reply(self.req, False, RuntimeError(f"{type(err).__name__}: {err}"))
+            return
+        outbox, trial_id = self.outbox, self.trial_id
+        loop.subscribe(lambda block: outbox.put(("block", trial_id, block)))
+        with self._lock:
+            self.loop = loop
+            if self._abort_reason is not None:  # an emergency stop came while planning
+                loop.abort(self._abort_reason)
+            elif self._stop:
+                loop.stop()
+        stride = max(1, int(math.ceil(plan.steps / PATH_POINTS)))
+        desired = np.vstack([plan.x_desired[::stride], plan.x_desired[-1:]])
+        name = recorder.path.name if recorder is not None and recorder.path else None
+        self.outbox.reply(self.req, True, TrialStarted(name, plan.rate_hz, plan.steps, desired))
+        result = loop.run()
+        if recorder is not None:
+            recorder.finish(result)
+            if recorder.error is not None and result.status == "completed":
+                result = _replace(result, status="aborted", reason=recorder.error)
+            result = _replace(result, recording=name)
+        self.loop = None
+        self.outbox.put(("finished", trial_id, result))
+
+
+def _replace(result: TrialResult, **changes: object) -> TrialResult:
+    return dataclasses.replace(result, **changes)
+
+
+class _Terminated(BaseException):
+    """SIGTERM arrived: abort the trial and exit."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise _Terminated
+
+
+def _child_main(config: RobotConfig, commands: Connection, events: Connection) -> None:
+    """The robot process: build the backend, then serve commands until told to quit
+    or the web process goes away."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    priority = _raise_priority()
+    outbox = _Outbox(events)
+    backend = make_backend(config.backend, config.serial_port, watchdog_ms=config.watchdog_ms,
+                           reply_timeout_ms=config.reply_timeout_ms,
+                           rod_speed_limit=config.rod_speed_limit)  # fmt: skip
+    outbox.put(("ready", backend.geometry, backend.name, priority))
+    run: _TrialRun | None = None
+    why_end = "the server process ended"
+    try:
+        while True:
+            try:
+                message = commands.recv()
+            except (EOFError, OSError):
+                break
+            kind, req = message[0], message[1]
+            if kind == "start":
+                if run is not None and run.thread.is_alive():
+                    outbox.reply(req, False, RuntimeError("a trial is already running"))
+                    continue
+                run = _TrialRun(backend, config, outbox, req, *message[2:])
+            elif kind == "stop":
+                if run is not None:
+                    run.stop()
+            elif kind == "estop":
+                backend.zero_outputs()
+                if run is not None and run.thread.is_alive():
+                    run.abort(message[2])
+            elif kind == "describe":
+                process = {"pid": os.getpid(), "priority": priority, "viewer_blocks_dropped":
+                           outbox.dropped}  # fmt: skip
+                outbox.reply(req, True, {"description": backend.describe(), "config":
+                                         _config(backend), "process": process})  # fmt: skip
+            elif kind == "quit":
+                why_end = message[2]
+                break
+    except _Terminated:
+        why_end = "the robot process was terminated"
+    finally:
+        backend.zero_outputs()
+        if run is not None and run.thread.is_alive():
+            run.abort(why_end)
+            run.thread.join(30)
+        backend.zero_outputs()
+        outbox.close()
+
+
+def _raise_priority() -> str:
+    """Ask the OS to run this process before the web server's threads: SCHED_FIFO when
+    permitted (root or CAP_SYS_NICE), else a lower nice value, else nothing. Returns
+    what was obtained. Measured on 2 cores with ten telemetry viewers and the scene:
+    p99 lateness 0.14 ms with SCHED_FIFO, 0.7 ms with nice -10, 1.7 ms without
+    (docs/performance.md). The loop sleeps between blocks, so a real-time policy does
+    not starve the machine; Linux also caps real-time threads at 95% of a core.
+    ``VGC_ROBOT_PRIORITY`` = auto (default), fifo, nice or off chooses."""
+    mode = os.environ.get("VGC_ROBOT_PRIORITY", "auto")
+    if mode == "off":
+        return "normal"
+    if mode in ("auto", "fifo"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+            return "SCHED_FIFO 10"
+        except (OSError, AttributeError):
+            pass
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, -10)
+        return "nice -10"
+    except OSError:
+        return "normal"
+
+
+def _config(backend: Backend) -> list[float]:
+    state = getattr(backend, "state", None)
+    return [0.0] * 4 if state is None else [float(v) for v in np.asarray(state)[:4]]

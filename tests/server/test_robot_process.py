@@ -1,0 +1,111 @@
+"""The robot process: the loop runs outside the web process, and neither side's death
+loses a recording or leaves the robot driven."""
+
+from __future__ import annotations
+
+import os
+import pickle
+import signal
+import time
+
+import pytest
+
+from server.errors import RobotProcessDied
+from vgc_core import InvalidParameter, UnreachablePath
+from vgc_core.errors import RecordingWriteError
+from vgc_core.recording import Recording
+
+from .conftest import wait_status
+
+
+def _wait_gone(pid: int, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.parametrize(
+    "err",
+    [
+        InvalidParameter("radius_m", 5.0, "a radius from 1 mm to 0.3 m"),
+        UnreachablePath(3, 0.003, (0.05, 0.0, 1.5), "the point is out of reach"),
+        RecordingWriteError("disk full"),
+        RobotProcessDied("the robot process exited (exit code -9)"),
+    ],
+)
+def test_errors_cross_the_process_boundary_intact(err):
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is type(err) and str(back) == str(err)
+    assert back.__dict__ == err.__dict__
+
+
+def test_the_loop_runs_in_its_own_process_with_a_priority(server):
+    with server.client() as c:
+        robot = c.get("/api/robot").json()
+    proc = robot["robot_process"]
+    assert proc["pid"] not in (None, server.proc.pid, os.getpid())
+    os.kill(proc["pid"], 0)  # alive
+    assert proc["priority"] in ("SCHED_FIFO 10", "nice -10", "normal")
+    if os.geteuid() == 0:  # root may ask for real-time scheduling, and gets it
+        assert proc["priority"] == "SCHED_FIFO 10"
+    assert proc["restarts"] == 0 and proc["viewer_blocks_dropped"] == 0
+
+
+def test_a_crashed_robot_process_aborts_the_trial_keeps_the_file_and_restarts(server):
+    with server.client() as c:
+        first = c.get("/api/robot").json()["robot_process"]["pid"]
+        trial = c.post("/api/trials", json={"path": {"kind": "circle"}, "duration_s": 20}).json()
+        time.sleep(1.0)
+        os.kill(first, signal.SIGKILL)
+        done = wait_status(c, trial["id"], timeout=30)
+        assert done["status"] == "aborted"
+        assert "robot process exited" in done["result"]["reason"]
+        assert "-9" in done["result"]["reason"]
+        # The next trial starts a new robot process and runs to its end.
+        again = c.post("/api/trials", json={"path": {"kind": "step"}, "duration_s": 0.5}).json()
+        assert wait_status(c, again["id"])["status"] == "completed"
+        robot = c.get("/api/robot").json()["robot_process"]
+        assert robot["pid"] != first and robot["restarts"] == 1
+    # Killed mid-write, the recording still opens, says it was cut short, and keeps
+    # the samples written before the crash (about a second of them).
+    rec = Recording.open(server.recordings / trial["recording"])
+    assert rec.status == "incomplete" and len(rec.state()) > 300
+
+
+def test_a_terminated_robot_process_finishes_the_recording(server):
+    with server.client() as c:
+        pid = c.get("/api/robot").json()["robot_process"]["pid"]
+        trial = c.post("/api/trials", json={"path": {"kind": "line"}, "duration_s": 20}).json()
+        time.sleep(0.8)
+        os.kill(pid, signal.SIGTERM)
+        done = wait_status(c, trial["id"], timeout=30)
+    assert done["status"] == "aborted"
+    assert done["result"]["reason"] == "the robot process was terminated"
+    rec = Recording.open(server.recordings / trial["recording"])
+    assert rec.status == "aborted" and len(rec.state()) == done["result"]["steps"] > 300
+
+
+def test_when_the_server_dies_the_robot_process_stops_and_closes_the_recording(server):
+    with server.client() as c:
+        pid = c.get("/api/robot").json()["robot_process"]["pid"]
+        trial = c.post("/api/trials", json={"path": {"kind": "spiral"}, "duration_s": 30}).json()
+        time.sleep(0.8)
+    server.proc.kill()  # SIGKILL: no shutdown of any kind in the web process
+    server.proc.wait(10)
+    assert _wait_gone(pid, 15), "the robot process outlived the server"
+    rec = Recording.open(server.recordings / trial["recording"])
+    assert rec.status == "aborted" and rec.end["reason"] == "the server process ended"
+    assert len(rec.state()) > 300
+
+
+def test_planning_errors_come_back_as_4xx_from_the_robot_process(server):
+    with server.client() as c:
+        r = c.post("/api/trials", json={"path": {"kind": "circle", "radius_m": 0.29}})
+        assert r.status_code == 422 and "path refused" in r.json()["message"]
+        ok = c.post("/api/trials", json={"path": {"kind": "step"}, "duration_s": 0.3}).json()
+        assert wait_status(c, ok["id"])["status"] == "completed"
