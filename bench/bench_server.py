@@ -10,6 +10,7 @@ machine's own pacing noise bounds what any loop here can do.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -113,7 +114,10 @@ def browser_fps(server, seconds: float) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--priority", choices=("auto", "fifo", "nice", "off"), default="auto",
+                        help="the robot process's scheduling (VGC_ROBOT_PRIORITY)")  # fmt: skip
     args = parser.parse_args()
+    os.environ["VGC_ROBOT_PRIORITY"] = args.priority
     seconds = 3.0 if args.quick else 10.0
     bare = measure(0.01, int(seconds * 100))
     print(f"machine floor, a bare 10 ms sleep loop in its own process: period error p50 "
@@ -122,6 +126,10 @@ def main() -> None:
         t0 = time.perf_counter()
         server = start_server(Path(tmp))
         print(f"vgc serve start-up to healthy: {time.perf_counter() - t0:.2f} s (target < 3 s)")
+        with server.client() as c:
+            proc = c.get("/api/robot").json()["robot_process"]
+        print(f"robot process: pid {proc['pid']}, scheduling {proc['priority']} "
+              f"(asked: {args.priority})")  # fmt: skip
         try:
             for n in (0, 1, 10):
                 r = pacing(server, n, seconds)

@@ -15,7 +15,13 @@ services:
       VGC_TOKEN: ${VGC_TOKEN:?set VGC_TOKEN (8+ characters) in the environment or docker/.env}
     volumes:
       - recordings:/data/recordings
-    # The serial backend (coming later) needs the robot's USB serial port:
+    # The robot process asks for real-time scheduling (SCHED_FIFO priority 10; the
+    # loop's p99 lateness is ~10x tighter with it, docs/performance.md). The image runs
+    # as a non-root user, which may do so up to this limit:
+    ulimits:
+      rtprio: 10
+    # The serial backend (--backend serial --serial-port /dev/ttyUSB0 in the command)
+    # needs the robot's USB serial port:
     # devices:
     #   - /dev/ttyUSB0:/dev/ttyUSB0
     # group_add:

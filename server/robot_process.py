@@ -402,6 +402,7 @@ def _child_main(config: RobotConfig, commands: Connection, events: Connection) -
     backend = make_backend(config.backend, config.serial_port, watchdog_ms=config.watchdog_ms,
                            reply_timeout_ms=config.reply_timeout_ms,
                            rod_speed_limit=config.rod_speed_limit)  # fmt: skip
+    _warm_up(backend)
     outbox.put(("ready", backend.geometry, backend.name, priority))
     run: _TrialRun | None = None
     why_end = "the server process ended"
@@ -441,6 +442,27 @@ def _child_main(config: RobotConfig, commands: Connection, events: Connection) -
             run.thread.join(30)
         backend.zero_outputs()
         outbox.close()
+
+
+def _warm_up(backend: Backend) -> None:
+    """Run a 50 ms trial on a throwaway simulator, recorded to a temporary folder, so
+    that the first real trial does not pay for loading compiled code and the recorder
+    (about 10 ms of lateness at its start otherwise)."""
+    import tempfile
+
+    from vgc_core.backends.simulator import Simulator
+
+    sim = Simulator(geometry=backend.geometry)
+    for kind in ("pid", "vg"):
+        spec = TrialSpec(path="step", controller=kind, duration_s=0.05)
+        controller = spec.build_controller()
+        plan = plan_trial(sim.geometry, spec.build_path(), spec.rate_hz, spec.duration)
+        loop = ControlLoop(sim, controller, plan, block_s=0.01)
+        with tempfile.TemporaryDirectory() as tmp:
+            recorder = TrialRecorder(Path(tmp), plan, controller, sim)
+            recorder.open()
+            loop.subscribe(recorder)
+            recorder.finish(loop.run())
 
 
 def _raise_priority() -> str:

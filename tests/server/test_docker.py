@@ -269,7 +269,14 @@ def test_compose_mounts_the_recordings_volume_and_passes_the_token():
 
 def test_compose_has_the_serial_device_passthrough_commented_out():
     svc = _service()
-    assert "devices" not in svc, "the serial backend does not exist yet: keep it commented"
+    assert "devices" not in svc, "a device that may not exist on the host: keep it commented"
     lines = [line.strip() for line in COMPOSE_TEXT.splitlines()]
     at = lines.index("# devices:")
     assert re.fullmatch(r"#\s+- /dev/ttyUSB0:/dev/ttyUSB0", lines[at + 1]), lines[at + 1]
+
+
+def test_compose_lets_the_robot_process_ask_for_real_time_scheduling():
+    # server/robot_process.py asks for SCHED_FIFO priority 10; a non-root user may
+    # only if RLIMIT_RTPRIO allows it.
+    assert int(_service()["ulimits"]["rtprio"]) >= 10
+    assert one(STEPS, "USER") not in ("root", "0")
