@@ -60,7 +60,7 @@ from .paths import (
     parse_waypoints_csv,
 )
 from .planning import Limits, TrialPlan, plan_trial
-from .plants import DirectDrive
+from .plants import DirectDrive, TwoMassDrive, make_plant
 from .sensitivity import (
     Sensitivity,
     WorkspaceMap,
@@ -84,6 +84,8 @@ __all__ = [
     "default_path",
     "defaults",
     "DirectDrive",
+    "TwoMassDrive",
+    "make_plant",
     "dynamics_terms",
     "fluctuation_index",
     "FluctuationMeter",

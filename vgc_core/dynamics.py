@@ -66,6 +66,10 @@ class ArmDynamics:
     """Torsion damper c_y about Y (beta), per platform, N m s/rad."""
     gravity_m_per_s2: float = 9.81
     """Gravitational acceleration along -Z, m/s^2 (0 switches gravity off)."""
+    damping_scale: float = 1.0
+    """Factor on both dampers (1 = Table 1). Table 1's dampers make the arm heavily
+    overdamped (c/k ~ 6 s); the reproduction study asks what happens with a lightly
+    damped arm (e.g. 0.01: first mode ~0.8 Hz, damping ratio ~0.15, docs/model.md)."""
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -81,8 +85,8 @@ class ArmDynamics:
         d[D_TIP_MASS] = self.tip_mass_kg
         d[D_KX] = self.spring_x_nm_per_rad
         d[D_KY] = self.spring_y_nm_per_rad
-        d[D_CX] = self.damping_x_nms_per_rad
-        d[D_CY] = self.damping_y_nms_per_rad
+        d[D_CX] = self.damping_x_nms_per_rad * self.damping_scale
+        d[D_CY] = self.damping_y_nms_per_rad * self.damping_scale
         d[D_GRAVITY] = self.gravity_m_per_s2
         return d
 

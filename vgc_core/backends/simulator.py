@@ -1,5 +1,8 @@
 """The simulated robot: the arm's dynamics, a plant model and an integrator, in-process.
 
+The plant (``DirectDrive``, the paper's; or ``TwoMassDrive``) sets the state's size
+and what the servo measures; ``batch_scores`` (the tuner's) runs every plant.
+
 A block of control steps runs in one compiled call (``_closed_loop``): measure the
 state, run the servo law, integrate the plant over one control period with the
 voltages held (zero-order hold, as a digital servo drives its motors). The servo law
@@ -20,9 +23,10 @@ from ..dynamics import ArmDynamics, TermsWork, _terms, static_rod_forces
 from ..errors import InvalidParameter
 from ..fluctuation import _window_s
 from ..geometry import Geometry
-from ..integrators import INTEGRATORS, StepWork, _advance
+from ..integrators import BUF_COLS, BUF_ROWS, INTEGRATORS, StepWork, _advance, _measure
+from ..kinematics import rod_lengths
 from ..planning import TrialPlan
-from ..plants import P_FORCE_PER_VOLT, DirectDrive, Plant
+from ..plants import P_FORCE_PER_VOLT, DirectDrive, Plant, TwoMassDrive
 from .base import SampleBlock
 
 __all__ = ["Simulator", "batch_scores"]
@@ -32,30 +36,38 @@ __all__ = ["Simulator", "batch_scores"]
 def _closed_loop(state, c, integral, prev_error, flags, g, d, p, method, substeps, dt,
                  rods_des, tip_des, direction, k0, n, terms, forces, buf, mat,
                  out_x, out_rods, out_u, out_cfg, out_lam, out_lnorm, out_kp, out_kd):  # fmt: skip
-    """Run control steps k0 .. k0 + n - 1 of a plan from ``state`` (in place)."""
+    """Run control steps k0 .. k0 + n - 1 of a plan from ``state`` (in place).
+
+    The servo sees the plant's measurements (``_measure``: encoders, noisy tip); the
+    recorded tip is the true one, the recorded rods the encoders' readings.
+    """
     u = np.zeros(6)
     lam = np.zeros(3)
     err_buf = np.zeros(16)
+    rods_meas = np.zeros(6)
+    tip_meas = np.zeros(3)
     rod_len, rod_jac, tip, tip_jac = terms[2], terms[3], terms[4], terms[5]
     for i in range(n):
         k = k0 + i
         _terms(state[0:4], state[4:8], g, d, terms)
+        _measure(state, p, k, rod_len, tip, rods_meas, tip_meas)
         lam_norm, kp, kd = _control_law(
-            c, dt, rod_len, tip, rod_jac, tip_jac, rods_des[k], tip_des[k], direction[k],
-            integral, prev_error, flags, u, lam, err_buf,
+            c, dt, rods_meas, tip_meas, rod_jac, tip_jac, rods_des[k], tip_des[k],
+            direction[k], integral, prev_error, flags, u, lam, err_buf,
         )  # fmt: skip
         for a in range(3):
             out_x[i, a] = tip[a]
             out_lam[i, a] = lam[a]
         for j in range(6):
-            out_rods[i, j] = rod_len[j]
+            out_rods[i, j] = rods_meas[j]
             out_u[i, j] = u[j]
         for a in range(4):
             out_cfg[i, a] = state[a]
         out_lnorm[i] = lam_norm
         out_kp[i] = kp
         out_kd[i] = kd
-        _advance(state, u, g, d, p, dt, substeps, method, terms, forces, buf, mat, True)
+        _advance(state, u, g, d, p, dt, k * dt, substeps, method, terms, forces, buf, mat,
+                 True)  # fmt: skip
 
 
 @njit(cache=True, nogil=True)
@@ -77,8 +89,11 @@ def _batch(state0, cs, preload, g, d, p, method, substeps, dt, rods_des, tip_des
                         np.zeros((B, fr + 1, 3, 4)), np.zeros((B, fr + 1, 3)))  # fmt: skip
     cdR, cRd, cRdd, cq = (np.zeros((B, fr, 4, 3, 3)), np.zeros((B, fr, 3, 3)),
                           np.zeros((B, fr, 3, 3)), np.zeros((B, 2, 8, 3, 3)))  # fmt: skip
-    forces_all, buf_all, mat_all = np.zeros((B, 6)), np.zeros((B, 12, 4)), np.zeros((B, 3, 4, 4))
-    states = np.zeros((B, 8))
+    forces_all, mat_all = np.zeros((B, 6)), np.zeros((B, 3, 4, 4))
+    buf_all = np.zeros((B, BUF_ROWS, BUF_COLS))
+    n_state = state0.shape[0]
+    states = np.zeros((B, n_state))
+    rods_meas, tip_meas = np.zeros(6), np.zeros(3)
     integrals = np.zeros((B, 6))
     prev_all, flags_all = np.zeros((B, 6)), np.zeros((B, 1))
     u_all, lam_all, err_all = np.zeros((B, 6)), np.zeros((B, 3)), np.zeros((B, 16))
@@ -115,14 +130,17 @@ def _batch(state0, cs, preload, g, d, p, method, substeps, dt, rods_des, tip_des
                 if samples >= window:
                     s_sum += s
                     s_count += 1
-            _control_law(c, dt, terms[2], tip, terms[3], terms[5], rods_des[k], tip_des[k],
-                         direction[k], integral, prev_error, flags, u, lam, err_buf)  # fmt: skip
-            _advance(state, u, g, d, p, dt, substeps, method, terms, forces, buf, mat, True)
+            _measure(state, p, k, terms[2], tip, rods_meas, tip_meas)
+            _control_law(c, dt, rods_meas, tip_meas, terms[3], terms[5], rods_des[k],
+                         tip_des[k], direction[k], integral, prev_error, flags, u, lam,
+                         err_buf)  # fmt: skip
+            _advance(state, u, g, d, p, dt, k * dt, substeps, method, terms, forces, buf, mat,
+                     True)  # fmt: skip
         scores[b, 0] = s_sum / s_count if s_count > 0 else np.nan
         scores[b, 1] = np.sqrt(e2_sum / steps)
         scores[b, 2] = e_max
         finite = 1.0
-        for a in range(8):
+        for a in range(n_state):
             if not np.isfinite(state[a]):
                 finite = 0.0
         scores[b, 3] = finite
@@ -156,8 +174,13 @@ class Simulator:
         self._method = INTEGRATORS[integrator]
         self._terms = TermsWork(self.geometry.platforms_per_module)
         self._step = StepWork(self._terms.args())
-        self.state = np.zeros(8)
-        """[psi (rad, 4), psi_dot (rad/s, 4)] of the simulated arm."""
+        if not isinstance(self.plant, (DirectDrive, TwoMassDrive)):
+            raise InvalidParameter("plant", self.plant, "DirectDrive or TwoMassDrive")
+        self.state = np.zeros(8 + self.plant.extra_states)
+        """[psi (rad, 4), psi_dot (rad/s, 4)] of the simulated arm, then the plant's own
+        states: [y (m, 6), y_dot (m/s, 6)] of the motors for the two-mass drive."""
+        self.time_s = 0.0
+        """Time of ``advance`` since the last ``reset`` (drives the disturbance)."""
         self._zeroed = False
 
     # -- Backend interface -------------------------------------------------------
@@ -197,10 +220,27 @@ class Simulator:
 
     # -- simulator-only tools ----------------------------------------------------
     def reset(self, config: np.ndarray, velocity: np.ndarray | None = None) -> None:
-        """Put the arm at ``config`` (rad), at rest unless ``velocity`` is given."""
-        self.state[:4] = np.asarray(config, dtype=float)
-        self.state[4:] = 0.0 if velocity is None else np.asarray(velocity, dtype=float)
+        """Put the arm at ``config`` (rad), at rest unless ``velocity`` is given.
+
+        The two-mass drive's motors are put at rest where their springs carry the
+        holding forces of ``config`` (``initial_state``), so that the holding
+        voltages keep everything still.
+        """
+        self.state[:] = self.initial_state(config)
+        if velocity is not None:
+            self.state[4:8] = np.asarray(velocity, dtype=float)
+        self.time_s = 0.0
         self._zeroed = False
+
+    def initial_state(self, config: np.ndarray) -> np.ndarray:
+        """The full state at rest at ``config``, motors (if any) holding it statically."""
+        state = np.zeros(8 + self.plant.extra_states)
+        state[:4] = np.asarray(config, dtype=float)
+        if isinstance(self.plant, TwoMassDrive):
+            forces = static_rod_forces(self.geometry, self.dynamics, state[:4])
+            lengths = rod_lengths(self.geometry, state[:4])
+            state[8:14] = lengths + self.plant.motor_offset(forces)
+        return state
 
     def holding_voltages(self, config: np.ndarray) -> np.ndarray:
         """Voltages whose rod forces hold ``config`` still (minimum-norm forces)."""
@@ -211,7 +251,9 @@ class Simulator:
         """Integrate the plant for ``dt`` seconds with ``voltages`` held (open loop)."""
         w = self._step
         _advance(self.state, np.asarray(voltages, dtype=float), self._g, self._d, self._p, dt,
-                 self.substeps, self._method, w.terms, w.forces, w.buf, w.mat, False)  # fmt: skip
+                 self.time_s, self.substeps, self._method, w.terms, w.forces, w.buf, w.mat,
+                 False)  # fmt: skip
+        self.time_s += dt
 
 
 def batch_scores(
@@ -233,8 +275,7 @@ def batch_scores(
     preload = simulator.holding_voltages(plan.start_config)
     if not controllers[0].settings.preload_integral:
         preload = np.zeros(6)
-    state0 = np.zeros(8)
-    state0[:4] = plan.start_config
+    state0 = simulator.initial_state(plan.start_config)
     scores = np.zeros((len(controllers), 4))
     workers = max(1, min(os.cpu_count() or 1, len(controllers)))
     chunks = np.array_split(np.arange(len(controllers)), workers)
