@@ -14,6 +14,7 @@ from vgc_core.spec import TrialSpec
 
 from .backend_options import add_backend_options
 from .output import fail, print_json
+from .plant_options import add_plant_options, is_default, plant_from_args
 from .progress import ProgressBar
 
 EXIT_OK = 0
@@ -66,6 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )  # fmt: skip
     p.add_argument("--no-record", action="store_true", help="do not record this trial")
     add_backend_options(p)
+    add_plant_options(p)
     p.add_argument(
         "--realtime", action="store_true", help="pace the trial to the wall clock (as the robot)"
     )
@@ -106,12 +108,15 @@ def execute(args: argparse.Namespace) -> int:
         path = spec.build_path()
         controller = spec.build_controller()
         duration = spec.duration
+        plant, dynamics = plant_from_args(args)
+        simulated = {} if is_default(plant, dynamics) else {"plant": plant, "dynamics": dynamics}
         backend = make_backend(
             args.backend,
             args.serial_port,
             watchdog_ms=args.watchdog_ms,
             reply_timeout_ms=args.reply_timeout_ms,
             rod_speed_limit=args.rod_speed_limit,
+            **simulated,
         )
     except InvalidParameter as err:
         return fail(_as_flag(str(err)))

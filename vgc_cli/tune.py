@@ -10,6 +10,7 @@ from vgc_core import InvalidParameter, UnreachablePath
 from vgc_core.paths import PATH_KINDS
 
 from .output import fail, print_json
+from .plant_options import add_plant_options, plant_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,6 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="search the paper's gains x 10^(+-DECADES) (default 1.5)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="search seed (default 0)")
     p.add_argument("--json", action="store_true", help="print the results as one JSON line")
+    add_plant_options(p)
     p.set_defaults(handler=execute)
 
 
@@ -55,18 +57,21 @@ class _Progress:
 
 
 def execute(args: argparse.Namespace) -> int:
+    from vgc_core import Simulator
     from vgc_core.tuning import tune
 
     controllers = ("pid", "vg") if args.controller == "both" else (args.controller,)
     results = {}
     try:
+        plant, dynamics = plant_from_args(args)
+        sim = Simulator(dynamics=dynamics, plant=plant)
         for controller in controllers:
             progress = _Progress(f"tuning {controller.upper()} on the {args.path}")
             try:
                 results[controller] = tune(
                     args.path, controller, args.budget, duration_s=args.duration,
                     rate_hz=args.rate, max_rms_error_m=args.max_rms_error, seed=args.seed,
-                    span_decades=args.span, progress=progress,
+                    span_decades=args.span, simulator=sim, progress=progress,
                 )  # fmt: skip
             finally:
                 progress.close()

@@ -32,6 +32,7 @@ from .errors import InvalidParameter
 from .fluctuation import sample_stride
 from .paths import Path, default_path
 from .planning import TrialPlan, plan_trial
+from .plants import Plant
 
 __all__ = ["SearchResult", "TuneResult", "cem_minimize", "tune", "tune_both", "GAIN_NAMES"]
 
@@ -148,10 +149,10 @@ def _gains(kind: str, values: np.ndarray) -> PIDGains | VGGains:
     return PIDGains(kp=a, ki=ki, kd=b) if kind == "pid" else VGGains(k1=a, ki=ki, k2=b)
 
 
-def _plan(path: Path | str, duration_s: float | None, rate_hz: float) -> TrialPlan:
+def _plan(sim: Simulator, path: Path | str, duration_s: float | None, rate_hz: float) -> TrialPlan:
     p = default_path(path) if isinstance(path, str) else path
     duration = DEFAULT_DURATION_S.get(p.kind, 10.0) if duration_s is None else duration_s
-    return plan_trial(Simulator().geometry, p, rate_hz, duration)
+    return plan_trial(sim.geometry, p, rate_hz, duration)
 
 
 def tune(
@@ -166,15 +167,23 @@ def tune(
     population: int = 16,
     span_decades: float = SPAN_DECADES,
     simulator: Simulator | None = None,
+    plant: Plant | None = None,
     progress: Progress | None = None,
 ) -> TuneResult:
-    """The gains of ``controller`` ('pid' or 'vg') with the lowest mean S on ``path``."""
+    """The gains of ``controller`` ('pid' or 'vg') with the lowest mean S on ``path``.
+
+    The simulated robot is ``simulator``, or a default one driven by ``plant`` (the
+    gains that suit one actuator model need not suit another, so the study tunes
+    per plant); give one or the other, not both.
+    """
     if controller not in GAIN_NAMES:
         raise InvalidParameter("controller", controller, "pid or vg")
     if max_rms_error_m is not None and not (math.isfinite(max_rms_error_m) and max_rms_error_m > 0):
         raise InvalidParameter("max_rms_error_m", max_rms_error_m, "a positive distance in m")
-    sim = simulator or Simulator()
-    plan = _plan(path, duration_s, rate_hz)
+    if simulator is not None and plant is not None:
+        raise InvalidParameter("plant", plant, "None when a simulator is given (it has one)")
+    sim = simulator or Simulator(plant=plant)
+    plan = _plan(sim, path, duration_s, rate_hz)
     kind = plan.path.kind
     paper = paper_gains(kind, controller)
     start = np.log10([getattr(paper, n) for n in GAIN_NAMES[controller]])

@@ -211,3 +211,35 @@ def test_sensitivity_needs_four_angles() -> None:
     proc = vgc("sensitivity", "--config", "0", "0", "0")
     assert proc.returncode == 2
     assert "--config" in proc.stderr
+
+
+def test_run_on_the_two_mass_plant_records_it(tmp_path: Path) -> None:
+    proc = vgc("run", "--plant", "two_mass", "--plant-option", "friction_n=2",
+               "--plant-option", "backlash_m=20e-6", "--arm-damping-scale", "0.01",
+               "--controller", "pid", "--kp", "18", "--ki", "2", "--kd", "0.2",
+               "--duration", "0.3", "--recordings", str(tmp_path), "--json")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    result = one_json_line(proc)
+    assert result["status"] == "completed"
+    from vgc_core.recording.reader import Recording
+
+    with Recording.open(result["recording"]) as rec:
+        text = str(rec.metadata)
+    assert "two_mass" in text and "backlash_m" in text and "damping_scale" in text
+
+
+@pytest.mark.parametrize(
+    ("args", "named"),
+    [
+        (["--plant", "two_mass", "--plant-option", "fricton=2"], "friction_n"),
+        (["--plant", "direct", "--plant-option", "backlash_m=1e-5"], "for direct"),
+        (["--plant", "two_mass", "--plant-option", "backlash_m=wide"], "backlash_m"),
+        (["--plant", "two_mass", "--plant-option", "friction_n=-1"], "friction_n"),
+        (["--plant-option", "seed"], "NAME=VALUE"),
+    ],
+)
+def test_bad_plant_options_are_refused_naming_the_field(args: list[str], named: str) -> None:
+    proc = vgc("run", *args, "--duration", "0.2", "--no-record")
+    assert proc.returncode == 2
+    assert named in proc.stderr
+    assert "Traceback" not in proc.stderr

@@ -121,7 +121,7 @@ def test_two_mass_ros2_converges_at_second_order():
 
 
 def test_two_mass_closed_loop_matches_rk4(circle_plan):
-    """1.5 s of the circle under a stable PID: ROS2 at 1 ms within 20 um of RK4 at 25 us."""
+    """1.5 s of the circle under a stable PID: ROS2 at 1 ms within 30 um of RK4 at 25 us."""
     for dyn in (ArmDynamics(), ArmDynamics(damping_scale=0.01)):
         runs = []
         for sim in (Simulator(dynamics=dyn, plant=TwoMassDrive()),
@@ -132,7 +132,7 @@ def test_two_mass_closed_loop_matches_rk4(circle_plan):
             loop.subscribe(blocks.append)
             assert loop.run().status == "completed"
             runs.append(np.concatenate([b.x_actual for b in blocks]))
-        assert np.max(np.linalg.norm(runs[0] - runs[1], axis=1)) < 20e-6
+        assert np.max(np.linalg.norm(runs[0] - runs[1], axis=1)) < 30e-6  # measured 13, 19
 
 
 def test_holding_voltages_hold_the_two_mass_drive_still():

@@ -1,0 +1,45 @@
+"""The simulated plant's options shared by `vgc run` and `vgc tune`.
+
+``--plant direct|two_mass`` picks the actuator model, ``--plant-option NAME=VALUE``
+(repeatable) sets any of its fields (docs/model.md lists them with their units), and
+``--arm-damping-scale`` scales Table 1's dampers. Errors name the field and what is
+allowed (vgc_core.make_plant does the checking).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+from vgc_core import ArmDynamics, InvalidParameter, make_plant
+from vgc_core.plants import PLANT_KINDS, Plant
+
+
+def add_plant_options(p: argparse.ArgumentParser) -> None:
+    """--plant, --plant-option, --arm-damping-scale."""
+    g = p.add_argument_group("simulated plant (docs/model.md)")
+    g.add_argument("--plant", choices=tuple(PLANT_KINDS), default="direct",
+                   help="actuator model: direct (the paper's, default) or two_mass")  # fmt: skip
+    names = sorted({f.name for cls in PLANT_KINDS.values() for f in dataclasses.fields(cls)})
+    g.add_argument("--plant-option", action="append", default=[], metavar="NAME=VALUE",
+                   help=f"a plant field, repeatable; one of: {', '.join(names)}")  # fmt: skip
+    g.add_argument("--arm-damping-scale", type=float, default=1.0, metavar="S",
+                   help="factor on Table 1's arm dampers (default 1)")  # fmt: skip
+
+
+def plant_from_args(args: argparse.Namespace) -> tuple[Plant, ArmDynamics]:
+    """The plant and arm dynamics the options describe (InvalidParameter on bad ones)."""
+    options: dict[str, object] = {}
+    for item in args.plant_option:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise InvalidParameter("--plant-option", item, "NAME=VALUE, e.g. friction_n=2")
+        options[name.strip()] = value.strip()
+    plant = make_plant(args.plant, options)
+    dynamics = ArmDynamics(damping_scale=args.arm_damping_scale)
+    return plant, dynamics
+
+
+def is_default(plant: Plant, dynamics: ArmDynamics) -> bool:
+    """True when the options leave the paper's plant and Table 1 unchanged."""
+    return plant == PLANT_KINDS["direct"]() and dynamics == ArmDynamics()
