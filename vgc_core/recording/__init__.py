@@ -6,7 +6,15 @@ rewrites a damaged file, ``compare_recordings`` and ``comparison_figure`` give t
 paper-style comparison of two trials.
 """
 
-from .compare import Comparison, TrialStats, compare_recordings, comparison_figure, trial_series
+from .compare import (
+    Comparison,
+    TrialStats,
+    compare_recordings,
+    compare_series,
+    comparison_figure,
+    series_from_columns,
+    trial_series,
+)
 from .format import FORMAT_NAME, FORMAT_VERSION, TOPIC_ARM, TOPIC_LOG, TOPIC_PATH, TOPIC_STATE
 from .names import create_recording_file, resolve_recording
 from .reader import Recording, RecordingSummary, list_recordings, recover
@@ -15,6 +23,6 @@ from .writer import TrialRecorder
 __all__ = [
     "Comparison", "FORMAT_NAME", "FORMAT_VERSION", "Recording", "RecordingSummary",
     "TOPIC_ARM", "TOPIC_LOG", "TOPIC_PATH", "TOPIC_STATE", "TrialRecorder",
-    "TrialStats", "compare_recordings", "comparison_figure", "create_recording_file",
-    "list_recordings", "recover", "resolve_recording", "trial_series",
+    "TrialStats", "compare_recordings", "compare_series", "comparison_figure", "create_recording_file",
+    "list_recordings", "recover", "resolve_recording", "series_from_columns", "trial_series",
 ]  # fmt: skip

@@ -20,7 +20,15 @@ from ..fluctuation import WINDOW, fluctuation_index, sample_stride
 from ..loop import Range
 from .reader import Recording
 
-__all__ = ["TrialStats", "Comparison", "compare_recordings", "comparison_figure", "trial_series"]
+__all__ = [
+    "TrialStats",
+    "Comparison",
+    "compare_recordings",
+    "compare_series",
+    "comparison_figure",
+    "series_from_columns",
+    "trial_series",
+]
 
 
 @dataclass(frozen=True)
@@ -76,11 +84,31 @@ def trial_series(
     lambda_norm, kp, kd at every step, and S(k) (recomputed) at its sample times t_S.
     Used by comparisons, the dashboard's plots and the 3-D replay."""
     cols = rec.columns() if cols is None else cols
-    steps = int(cols["t"].size)
-    if steps == 0:
+    if int(cols["t"].size) == 0:
         raise NotARecording(f"{rec.path.name} has no recorded control steps to compare")
-    dt = 1.0 / rec.rate_hz
-    stride = sample_stride(dt, rec.sample_period_s)
+    return series_from_columns(
+        cols, rec.rate_hz, rec.sample_period_s, name=rec.path.name,
+        controller=rec.metadata.get("controller", ""),
+        path_kind=rec.metadata.get("path_kind", ""), status=rec.status,
+    )  # fmt: skip
+
+
+def series_from_columns(
+    cols: dict[str, np.ndarray],
+    rate_hz: float,
+    sample_period_s: float,
+    *,
+    name: str,
+    controller: str,
+    path_kind: str,
+    status: str,
+) -> tuple[TrialStats, dict[str, np.ndarray]]:
+    """``trial_series`` for signals held in memory (columns t, x_desired, x_actual,
+    lambda_norm, kp, kd at every control step): a trial need not be recorded to be
+    compared, e.g. by the reproduction study."""
+    steps = int(cols["t"].size)
+    dt = 1.0 / rate_hz
+    stride = sample_stride(dt, sample_period_s)
     err = cols["x_actual"] - cols["x_desired"]
     sampled = np.ascontiguousarray(err[::stride])
     s = fluctuation_index(sampled, WINDOW)
@@ -89,10 +117,10 @@ def trial_series(
     duration = steps * dt
     lam, kp, kd = cols["lambda_norm"], cols["kp"], cols["kd"]
     stats = TrialStats(
-        name=rec.path.name,
-        controller=rec.metadata.get("controller", ""),
-        path_kind=rec.metadata.get("path_kind", ""),
-        status=rec.status,
+        name=name,
+        controller=controller,
+        path_kind=path_kind,
+        status=status,
         duration_s=duration,
         steps=steps,
         mean_S=float(defined.mean()) if defined.size else None,
@@ -120,8 +148,15 @@ def compare_recordings(a: Path | str | Recording, b: Path | str | Recording) -> 
     """Compare trial B with trial A (both files are opened and fully read)."""
     rec_a = a if isinstance(a, Recording) else Recording.open(a)
     rec_b = b if isinstance(b, Recording) else Recording.open(b)
-    stats_a, ser_a = trial_series(rec_a)
-    stats_b, ser_b = trial_series(rec_b)
+    return compare_series(trial_series(rec_a), trial_series(rec_b))
+
+
+def compare_series(
+    a: tuple[TrialStats, dict[str, np.ndarray]], b: tuple[TrialStats, dict[str, np.ndarray]]
+) -> Comparison:
+    """Compare trial B with trial A given as (stats, series) pairs from ``trial_series``
+    or ``series_from_columns``."""
+    (stats_a, ser_a), (stats_b, ser_b) = a, b
     same = math.isclose(stats_a.duration_s, stats_b.duration_s, rel_tol=1e-6, abs_tol=1e-9)
     aligned = "time" if same else "progress"
     for stats, ser in ((stats_a, ser_a), (stats_b, ser_b)):
@@ -134,9 +169,10 @@ def compare_recordings(a: Path | str | Recording, b: Path | str | Recording) -> 
     return Comparison(stats_a, stats_b, aligned, reduction, {"a": ser_a, "b": ser_b})
 
 
-def comparison_figure(comparison: Comparison, out: Path | str) -> Path:
+def comparison_figure(comparison: Comparison, out: Path | str, title: str | None = None) -> Path:
     """Write the comparison as a PNG in the layout of the paper's Figs. 8, 9, 11:
-    (a) both actual paths over the desired one, (b) S(k), (c) |Lambda|, (d) kp, (e) kd."""
+    (a) both actual paths over the desired one, (b) S(k), (c) |Lambda|, (d) kp, (e) kd.
+    ``title`` (optional) heads the whole figure."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -147,6 +183,8 @@ def comparison_figure(comparison: Comparison, out: Path | str) -> Path:
     label_b = f"B: {comparison.b.controller.upper()} ({comparison.b.name})"
     xlabel = "time since start (s)" if comparison.aligned_on == "time" else "path progress"
     fig = plt.figure(figsize=(13, 8), constrained_layout=True)
+    if title:
+        fig.suptitle(title)
     grid = fig.add_gridspec(3, 2, width_ratios=[1.1, 1.0])
     ax_path = fig.add_subplot(grid[:, 0])
     desired = a["x_desired"]
