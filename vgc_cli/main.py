@@ -11,7 +11,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import sys  # noqa: E402
 
-from . import compare, recordings, rig, run, sensitivity, serve, tune  # noqa: E402
+from . import compare, recordings, reproduce, rig, run, sensitivity, serve, tune  # noqa: E402
 
 
 class _Parser(argparse.ArgumentParser):
@@ -35,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     serve.register(sub)
     rig.register(sub)
     tune.register(sub)
+    reproduce.register(sub)
     return parser
 
 

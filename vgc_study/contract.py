@@ -1,0 +1,91 @@
+"""What an experiment returns, and the small formatting helpers every experiment uses
+so that a number is written the same way in the claims table and in the sections."""
+
+from __future__ import annotations
+
+import math
+from typing import NotRequired, TypedDict
+
+__all__ = [
+    "Claim",
+    "Section",
+    "claim",
+    "md_table",
+    "num",
+    "pct",
+    "percent_higher",
+    "reduction_percent",
+    "sci",
+]
+
+
+class Claim(TypedDict):
+    """One row of the report's claims table: the paper's value beside ours."""
+
+    claim: str
+    paper: str
+    ours: str
+    difference: str
+    note: str
+
+
+class Section(TypedDict):
+    """What ``run()`` of an experiment module returns."""
+
+    title: str
+    markdown: str
+    claims: list[Claim]
+    figures: list[str]
+    """PNG paths relative to the figures folder."""
+    conclusions: NotRequired[list[str]]
+    """Plain-language sentences filled with measured numbers (optional)."""
+    data: NotRequired[dict[str, object]]
+    """The measured numbers behind the markdown (optional; for tests and reuse)."""
+
+
+def claim(claim: str, paper: str, ours: str, difference: str, note: str = "") -> Claim:
+    return Claim(claim=claim, paper=paper, ours=ours, difference=difference, note=note)
+
+
+def num(value: float | None, digits: int = 4) -> str:
+    """A number with ``digits`` significant digits; 'n/a' for None or NaN."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/a"
+    return f"{value:.{digits}g}"
+
+
+def sci(value: float | None) -> str:
+    """A small quantity such as S (m^2) in scientific notation."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/a"
+    return f"{value:.3e}"
+
+
+def pct(value: float | None) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/a"
+    return f"{value:.1f}%"
+
+
+def reduction_percent(reference: float, other: float) -> float:
+    """How much lower ``other`` is than ``reference``, in % of the reference (the
+    paper's 'decreases S by X%'); negative when ``other`` is higher."""
+    return 100.0 * (reference - other) / reference
+
+
+def percent_higher(low: float, high: float) -> float:
+    """How much higher ``high`` is than ``low``, in % of ``low`` (the paper's
+    '|A2| is 334.3% higher than |A1|')."""
+    return 100.0 * (high - low) / low
+
+
+def md_table(headers: list[str], rows: list[list[str]]) -> str:
+    """A Markdown table; '|' inside a cell is escaped."""
+
+    def cell(text: object) -> str:
+        return str(text).replace("|", "\\|").replace("\n", " ")
+
+    lines = ["| " + " | ".join(cell(h) for h in headers) + " |"]
+    lines.append("|" + "|".join("---" for _ in headers) + "|")
+    lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,447 @@
+"""Experiment 3: line, circle and spiral tracking, PID against VG (Sec. 4.2, 5.2).
+
+(a) with the paper's gains (Table 2; Sec. 5.2 for the spiral), used as printed in V/m
+    and turned into rod force by our motor constant; (b) with each controller tuned for
+    the path by the same search, the same evaluation budget, the same seeds and the same
+    bounds rule (``vgc_core.tuning``: the paper's gains x 10^+-1.5) and the same
+    tracking-error bound; (c) the gains tuned on one path run on the others; (d) the
+    mean S an EM tip tracker would report (its noise added to the measured tip).
+
+The paper's reductions are of mean S of VG relative to PID on each path.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from vgc_core import Controller, DirectDrive, PIDGains, Simulator, VGGains, plan_trial
+from vgc_core.backends.simulator import batch_scores
+from vgc_core.defaults import DEFAULT_DURATION_S, paper_gains
+from vgc_core.fluctuation import SAMPLE_PERIOD_S, sample_stride
+from vgc_core.paths import default_path
+from vgc_core.recording.compare import comparison_figure, series_from_columns
+from vgc_core.tuning import SPAN_DECADES, TuneResult, tune
+
+from .contract import Section, claim, md_table, num, pct, reduction_percent, sci
+from .simulate import TrialRun, compare_runs, run_series
+
+__all__ = ["run", "Settings", "settings", "tune_fairly", "measured_mean_S", "StudyError"]
+
+PATHS = ("line", "circle", "spiral")
+PAPER_REDUCTION = {"line": 57.6, "circle": 62.1, "spiral": 76.4}
+PAPER_WHERE = {"line": "Sec. 4.2.1, Fig. 8b", "circle": "Sec. 4.2.2, Fig. 9b",
+               "spiral": "Sec. 5.2, Fig. 11b (real robot)"}  # fmt: skip
+MAX_RMS_ERROR_M = 0.005
+"""Tracking-error bound for tuning (RMS over the trial): a gain set that lags by more
+than 5 mm RMS does not qualify, so the lowest S cannot come from barely moving. The same
+bound for both controllers and all paths; the paper states none."""
+NOISE_LEVELS_M = (1e-4, 5e-4)
+"""Per-axis standard deviation of white tip-sensor noise, m (0.1 and 0.5 mm, the range
+of an EM tracker's jitter such as the paper's trakSTAR; not fitted to anything)."""
+
+
+class StudyError(RuntimeError):
+    """The study's own fairness rules were broken (never expected)."""
+
+
+@dataclass(frozen=True)
+class Settings:
+    durations_s: dict[str, float]
+    budget: int
+    """Simulated trials per controller, per seed, per path."""
+    seeds: tuple[int, ...]
+    population: int = 16
+
+
+def settings(quick: bool, seed: int = 0) -> Settings:
+    """Full: the default trial lengths, 3 seeds of 320 trials. Quick: a pipeline check."""
+    if quick:
+        return Settings({"line": 5.0, "circle": 5.0, "spiral": 10.0}, 16, (seed,))
+    return Settings({k: DEFAULT_DURATION_S[k] for k in PATHS}, 320,
+                    (seed, seed + 1, seed + 2))  # fmt: skip
+
+
+Tuner = Callable[..., TuneResult]
+
+
+def tune_fairly(path: str, duration_s: float, budget: int, seeds: tuple[int, ...], *,
+                max_rms_error_m: float = MAX_RMS_ERROR_M, population: int = 16,
+                tuner: Tuner = tune) -> dict[str, list[TuneResult]]:  # fmt: skip
+    """PID and VG tuned on ``path`` with the same budget, seeds, search, bounds rule and
+    error bound; raises StudyError if either used a different number of trials."""
+    out: dict[str, list[TuneResult]] = {"pid": [], "vg": []}
+    for seed in seeds:
+        for c in ("pid", "vg"):
+            out[c].append(tuner(path, c, budget, duration_s=duration_s, seed=seed,
+                                max_rms_error_m=max_rms_error_m, population=population,
+                                span_decades=SPAN_DECADES))  # fmt: skip
+        used = {c: out[c][-1].evaluations for c in out}
+        if used["pid"] != used["vg"] or used["pid"] != budget:
+            raise StudyError(f"unequal tuning budgets on the {path} (seed {seed}): {used}, "
+                             f"both must use {budget}")  # fmt: skip
+    return out
+
+
+def _best(results: list[TuneResult]) -> TuneResult | None:
+    ok = [r for r in results if r.mean_S is not None]
+    return min(ok, key=lambda r: r.mean_S) if ok else None
+
+
+def _controller(kind: str, gains: dict[str, float]) -> Controller:
+    return Controller(PIDGains(**gains) if kind == "pid" else VGGains(**gains))
+
+
+def measured_mean_S(run: TrialRun, sigma_m: float, rng: np.random.Generator) -> float | None:
+    """Mean S of ``run`` as a tip sensor with white noise of ``sigma_m`` per axis would
+    measure it. The servo in this study closes its loop on the rod encoders
+    (docs/model.md), so tip noise changes what is measured, not what the arm does."""
+    cols = dict(run.columns)
+    cols["x_actual"] = cols["x_actual"] + rng.normal(0.0, sigma_m, cols["x_actual"].shape)
+    stats, _ = series_from_columns(cols, run.plan.rate_hz, SAMPLE_PERIOD_S, name="noisy",
+                                   controller=run.controller.kind, path_kind="",
+                                   status=run.result.status)  # fmt: skip
+    return stats.mean_S
+
+
+def _gains_text(gains: dict[str, float]) -> str:
+    return ", ".join(f"{k} {v:.4g}" for k, v in gains.items())
+
+
+def _ratio_text(ours: dict[str, float], paper: dict[str, float]) -> str:
+    return ", ".join(f"{k} ×{ours[k] / paper[k]:.2g}" for k in ours)
+
+
+def _red(a: float | None, b: float | None) -> float | None:
+    return reduction_percent(a, b) if a and b is not None else None
+
+
+def _verdict(red: float | None, where: str) -> str:
+    if red is None:
+        return f"no comparison on the {where} (a controller had no qualifying run)"
+    if red >= 0:
+        return f"VG reduced mean S on the {where} by {red:.1f}%"
+    return f"PID beat VG on the {where}: VG's mean S was {-red:.1f}% higher"
+
+
+def _figure(a: TrialRun, b: TrialRun, la: str, lb: str, title: str, figures_dir: Path,
+            name: str) -> tuple[str, float | None]:  # fmt: skip
+    cmp = compare_runs(a, b, la, lb)
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    comparison_figure(cmp, figures_dir / name, title=title)
+    return name, cmp.mean_S_reduction_percent
+
+
+def run(quick: bool, figures_dir: Path, *, seed: int = 0) -> Section:
+    """PID vs VG on the three paths: paper gains, fair tuning, cross-path, sensor noise."""
+    cfg = settings(quick, seed)
+    km = DirectDrive().force_per_volt
+    figures: list[str] = []
+    table2: dict[str, dict] = {}
+    runs: dict[tuple[str, str, str], TrialRun] = {}
+    for kind in PATHS:  # (a) the paper's gains
+        dur = cfg.durations_s[kind]
+        for c in ("pid", "vg"):
+            runs[("table2", kind, c)] = run_series(Controller(paper_gains(kind, c)),
+                                                   default_path(kind), dur)  # fmt: skip
+        name, red = _figure(runs[("table2", kind, "pid")], runs[("table2", kind, "vg")],
+                            "PID, paper gains", "VG, paper gains",
+                            f"{kind}: the paper's gains, PID (A) vs VG (B), {dur:g} s",
+                            figures_dir, f"tracking_{kind}_paper_gains.png")  # fmt: skip
+        figures.append(name)
+        table2[kind] = {"reduction": red, **{c: runs[("table2", kind, c)].result for c in
+                                              ("pid", "vg")}}  # fmt: skip
+    tuned: dict[str, dict[str, list[TuneResult]]] = {}
+    best: dict[str, dict[str, TuneResult | None]] = {}
+    tuned_red: dict[str, float | None] = {}
+    seed_reds: dict[str, list[float]] = {}
+    for kind in PATHS:  # (b) equal-budget tuning
+        dur = cfg.durations_s[kind]
+        tuned[kind] = tune_fairly(kind, dur, cfg.budget, cfg.seeds, population=cfg.population)
+        best[kind] = {c: _best(tuned[kind][c]) for c in ("pid", "vg")}
+        seed_reds[kind] = [r for p, v in zip(tuned[kind]["pid"], tuned[kind]["vg"], strict=True)
+                           if (r := _red(p.mean_S, v.mean_S)) is not None]  # fmt: skip
+        bp, bv = best[kind]["pid"], best[kind]["vg"]
+        tuned_red[kind] = None
+        if bp is not None and bv is not None:
+            for c, b in (("pid", bp), ("vg", bv)):
+                runs[("tuned", kind, c)] = run_series(_controller(c, b.gains),
+                                                      default_path(kind), dur)  # fmt: skip
+            name, tuned_red[kind] = _figure(
+                runs[("tuned", kind, "pid")], runs[("tuned", kind, "vg")], "PID, tuned",
+                "VG, tuned", f"{kind}: each controller tuned for it (equal budget), PID (A) "
+                f"vs VG (B), {dur:g} s", figures_dir, f"tracking_{kind}_tuned.png")  # fmt: skip
+            figures.append(name)
+    sim = Simulator()  # (c) cross-path
+    cross: dict[tuple[str, str], dict[str, float | None]] = {}
+    for on in PATHS:
+        plan = plan_trial(sim.geometry, default_path(on), 1000.0, cfg.durations_s[on])
+        for src in PATHS:
+            ctrls = {c: best[src][c] for c in ("pid", "vg") if best[src][c] is not None}
+            row: dict[str, float | None] = {"pid": None, "vg": None}
+            if ctrls:
+                sc = batch_scores(sim, [_controller(c, b.gains) for c, b in ctrls.items()],
+                                  plan, sample_stride(plan.dt))  # fmt: skip
+                for (c, _), s in zip(ctrls.items(), sc, strict=True):
+                    row[c] = float(s[0]) if s[3] == 1.0 and math.isfinite(s[0]) else None
+                    row[c + "_rms"] = float(s[1])
+            cross[(src, on)] = row
+    rng = np.random.default_rng(seed)  # (d) tip-sensor noise in the measurement
+    noise: dict[tuple[str, str, float], dict[str, float | None]] = {}
+    for (which, kind, c), r in runs.items():
+        for sigma in NOISE_LEVELS_M:
+            noise.setdefault((which, kind, sigma), {})[c] = measured_mean_S(r, sigma, rng)
+    floor = {sigma: _noise_floor(sigma, rng) for sigma in NOISE_LEVELS_M}
+    return _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, floor,
+                    figures)  # fmt: skip
+
+
+def _noise_floor(sigma: float, rng: np.random.Generator) -> float:
+    """Mean S of noise alone (a tip exactly on the path), 10 s at the 10 ms sampling."""
+    from vgc_core import fluctuation_index
+
+    s = fluctuation_index(rng.normal(0.0, sigma, (1000, 3)))
+    return float(np.nanmean(s))
+
+
+def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, floor,
+             figures) -> Section:  # fmt: skip
+    seeds_text = ", ".join(str(s) for s in cfg.seeds)
+    md = [
+        "**Gains on our plant.** The paper's gains are used as printed (kp in V/m, ki in "
+        "V/(m s), kd in V/(m/s)), on the rod-length error from the encoders; our motor is "
+        f"a proportional element with K_m = {km:g} N/V (`DirectDrive`, a documented "
+        "choice: the paper gives none), so kp = 200 V/m is a servo rod stiffness of "
+        f"{200 * km:.3g} N/m. Trial lengths: "
+        + ", ".join(f"{k} {v:g} s" for k, v in cfg.durations_s.items())
+        + " (the paper gives none).\n\n### (a) The paper's gains\n\n",
+        md_table(
+            [
+                "path",
+                "PID gains",
+                "VG gains",
+                "mean S PID (m²)",
+                "mean S VG (m²)",
+                "RMS error PID / VG (mm)",
+                "VG vs PID",
+                "paper",
+            ],
+            [
+                [
+                    k,
+                    _gains_text(paper_gains(k, "pid").to_dict()),
+                    _gains_text(paper_gains(k, "vg").to_dict()),
+                    sci(t["pid"].mean_S),
+                    sci(t["vg"].mean_S),
+                    f"{t['pid'].rms_error_m * 1000:.3f} / {t['vg'].rms_error_m * 1000:.3f}",
+                    pct(t["reduction"]),
+                    pct(PAPER_REDUCTION[k]),
+                ]
+                for k, t in table2.items()
+            ],
+        ),
+        "\n### (b) Each controller tuned for the path, equal budget\n\n"
+        f"Cross-entropy search in log-gain space (`vgc_core.tuning.tune`), {cfg.budget} "
+        f"simulated trials per controller per seed, population {cfg.population}, seeds "
+        f"{seeds_text}, the same range rule for both (the paper's gains for the path × "
+        f"10^±{SPAN_DECADES:g}), and the same bound: RMS tracking error ≤ "
+        f"{MAX_RMS_ERROR_M * 1000:g} mm. '(edge)' marks a gain that ended at the edge of "
+        "its range (the optimum may lie beyond).\n\n",
+    ]
+    rows = []
+    for kind in PATHS:
+        for c in ("pid", "vg"):
+            for r in tuned[kind][c]:
+                g = ", ".join(f"{k} {v:.4g}" + (" (edge)" if k in r.at_bounds else "")
+                              for k, v in r.gains.items())  # fmt: skip
+                rms = "n/a" if r.rms_error_m is None else f"{r.rms_error_m * 1000:.3f}"
+                rows.append([kind, c.upper(), str(r.seed), g, sci(r.mean_S), rms,
+                             f"{r.evaluations}/{r.budget}", sci(r.start_mean_S)])  # fmt: skip
+    md.append(md_table(["path", "controller", "seed", "best gains", "mean S (m²)",
+                        "RMS error (mm)", "trials", "mean S at paper gains"], rows))  # fmt: skip
+    summary = []
+    for kind in PATHS:
+        spread = {}
+        for c in ("pid", "vg"):
+            vals = [r.mean_S for r in tuned[kind][c] if r.mean_S is not None]
+            spread[c] = f"{sci(min(vals))} … {sci(max(vals))}" if vals else "n/a"
+        sr = seed_reds[kind]
+        rng_text = f"{min(sr):.1f}% … {max(sr):.1f}%" if sr else "n/a"
+        summary.append([kind, spread["pid"], spread["vg"], pct(tuned_red[kind]), rng_text,
+                        pct(PAPER_REDUCTION[kind])])  # fmt: skip
+    md.append(
+        "\nSpread over seeds and the reduction of the best VG against the best PID "
+        "(and seed by seed):\n\n"
+    )
+    md.append(
+        md_table(
+            [
+                "path",
+                "mean S PID over seeds",
+                "mean S VG over seeds",
+                "VG vs PID (best of seeds)",
+                "VG vs PID per seed",
+                "paper",
+            ],
+            summary,
+        )
+    )
+    md.append(
+        "\n### (c) Tuned on one path, run on another\n\nMean S (m²) of the best "
+        "gains of (b); the last columns divide by the mean S of the gains tuned on "
+        "the path they run on (1 = as good as tuning there).\n\n"
+    )
+    crows = []
+    penalty: dict[str, list[float]] = {"pid": [], "vg": []}
+    for src in PATHS:
+        for on in PATHS:
+            row = cross[(src, on)]
+            own = cross[(on, on)]
+            ratio = {}
+            for c in ("pid", "vg"):
+                if row[c] is not None and own[c]:
+                    ratio[c] = row[c] / own[c]
+                    if src != on:
+                        penalty[c].append(ratio[c])
+            crows.append(
+                [
+                    src,
+                    on,
+                    sci(row["pid"]),
+                    sci(row["vg"]),
+                    pct(_red(row["pid"], row["vg"])),
+                    num(ratio.get("pid"), 3),
+                    num(ratio.get("vg"), 3),
+                ]
+            )
+    md.append(md_table(["tuned on", "run on", "mean S PID", "mean S VG", "VG vs PID",
+                        "PID ÷ own", "VG ÷ own"], crows))  # fmt: skip
+    md.append(
+        "\n### (d) Tip-sensor noise\n\nWhite Gaussian noise of σ per axis added to the "
+        "measured tip before S is computed (the paper measured S with an EM tracker). The "
+        "servo closes its loop on the rod encoders, so the noise changes the measurement, "
+        "not the motion. Noise alone (tip exactly on the path) gives mean S of "
+        + ", ".join(f"{sci(v)} m² at σ = {s * 1000:g} mm" for s, v in floor.items())
+        + ".\n\n"
+    )
+    nrows = []
+    for (which, kind, sigma), v in noise.items():
+        nrows.append([f"{kind}, {'paper gains' if which == 'table2' else 'tuned'}",
+                      f"{sigma * 1000:g} mm", sci(v.get("pid")), sci(v.get("vg")),
+                      pct(_red(v.get("pid"), v.get("vg")))])  # fmt: skip
+    nrows.append(
+        [
+            "feedback from a noisy tip sensor (task-space servo)",
+            "-",
+            "TODO",
+            "TODO",
+            "TODO: waits for the simulator's sensor-noise option (branch `plants`)",
+        ]
+    )
+    md.append(md_table(["trial", "σ", "measured mean S PID", "measured mean S VG",
+                        "VG vs PID"], nrows))  # fmt: skip
+
+    claims = []
+    for kind in PATHS:
+        t = table2[kind]
+        claims.append(claim(
+            f"VG cuts mean S on the {kind}, paper's gains ({PAPER_WHERE[kind]})",
+            f"{PAPER_REDUCTION[kind]}%" + (" ('up to')" if kind == "spiral" else ""),
+            pct(t["reduction"]),
+            "n/a" if t["reduction"] is None else
+            f"{t['reduction'] - PAPER_REDUCTION[kind]:+.1f} percentage points",
+            f"mean S PID {sci(t['pid'].mean_S)}, VG {sci(t['vg'].mean_S)} m²"
+            + ("; the paper's spiral is the real robot, ours is simulated and its size is "
+               "our choice" if kind == "spiral" else "")))  # fmt: skip
+    for kind in PATHS:
+        sr = seed_reds[kind]
+        claims.append(
+            claim(
+                f"VG cuts mean S on the {kind}, each controller at its best (equal-budget tuning)",
+                f"{PAPER_REDUCTION[kind]}% (Table 2's gains 'achieve the best "
+                "control performance')",
+                pct(tuned_red[kind]),
+                "n/a"
+                if tuned_red[kind] is None
+                else f"{tuned_red[kind] - PAPER_REDUCTION[kind]:+.1f} percentage points",
+                f"per seed {min(sr):.1f}% … {max(sr):.1f}%" if sr else "no qualifying run",
+            )
+        )
+    where = {"line": "Table 2", "circle": "Table 2", "spiral": "Sec. 5.2"}
+    for kind in PATHS:
+        for c in ("pid", "vg"):
+            paper = paper_gains(kind, c).to_dict()
+            b = best[kind][c]
+            t2 = table2[kind][c].mean_S
+            claims.append(claim(
+                f"{where[kind]} {c.upper()} gains for the {kind} are the best (min S)",
+                _gains_text(paper), "no qualifying run" if b is None else _gains_text(b.gains),
+                "n/a" if b is None else _ratio_text(b.gains, paper),
+                "n/a" if b is None or not t2 else
+                f"paper's gains give {t2 / b.mean_S:.3g}× the tuned mean S"
+                + (f"; at the edge of the range: {', '.join(b.at_bounds)}" if b.at_bounds
+                   else "")))  # fmt: skip
+
+    conclusions = [f"With the paper's gains, {_verdict(table2[k]['reduction'], k)} (paper "
+                   f"{PAPER_REDUCTION[k]}%)." for k in PATHS]  # fmt: skip
+    conclusions += [
+        f"After equal-budget tuning ({len(cfg.seeds)} seed(s) × {cfg.budget} "
+        f"trials per controller), {_verdict(tuned_red[k], k)}."
+        for k in PATHS
+    ]
+    lost = [k for k in PATHS if tuned_red[k] is not None and tuned_red[k] < 0]
+    if lost:
+        conclusions.append("PID beat VG after equal-budget tuning on: " + ", ".join(lost) + ".")
+    edges = [
+        f"{k} {c.upper()} ({', '.join(best[k][c].at_bounds)})"
+        for k in PATHS
+        for c in ("pid", "vg")
+        if best[k][c] is not None and best[k][c].at_bounds
+    ]
+    if edges:
+        conclusions.append(
+            "Tuned gains at the edge of the search range (the optimum may lie "
+            "outside it): " + "; ".join(edges) + "."
+        )
+    if penalty["pid"] and penalty["vg"]:
+        gp = float(np.exp(np.mean(np.log(penalty["pid"]))))
+        gv = float(np.exp(np.mean(np.log(penalty["vg"]))))
+        better = "VG's" if gv < gp else "PID's"
+        conclusions.append(
+            f"Gains tuned on one path and run on another gave on average {gp:.3g}× (PID) and "
+            f"{gv:.3g}× (VG) the mean S of gains tuned there (geometric mean over "
+            f"{len(penalty['vg'])} pairs): {better} gains transferred better."
+        )
+    big = max(NOISE_LEVELS_M)
+    noisy = {k: _red((v := noise.get(("table2", k, big), {})).get("pid"), v.get("vg"))
+             for k in PATHS}  # fmt: skip
+    clean_max = max((t[c].mean_S or 0.0) for t in table2.values() for c in ("pid", "vg"))
+    dominated = floor[big] > clean_max
+    conclusions.append(
+        f"Measured through a tip sensor with {big * 1000:g} mm noise, the reductions with the "
+        "paper's gains become "
+        + ", ".join(f"{k} {pct(noisy[k])}" for k in PATHS)
+        + " (noise-free: "
+        + ", ".join(f"{k} {pct(table2[k]['reduction'])}" for k in PATHS)
+        + f"); the noise alone gives mean S {sci(floor[big])} m², "
+        + (
+            "more than any noise-free trial here, so such a sensor could not resolve the "
+            "difference."
+            if dominated
+            else "below the noise-free values."
+        )
+    )
+    data = {"table2_reduction": {k: table2[k]["reduction"] for k in PATHS},
+            "tuned_reduction": tuned_red, "seed_reductions": seed_reds,
+            "best_gains": {k: {c: (b.gains if (b := best[k][c]) else None) for c in
+                               ("pid", "vg")} for k in PATHS},
+            "budget": cfg.budget, "seeds": list(cfg.seeds),
+            "evaluations": {k: {c: [r.evaluations for r in tuned[k][c]] for c in ("pid", "vg")}
+                            for k in PATHS},
+            "noise_floor": floor, "noisy_reduction_table2": noisy}  # fmt: skip
+    return Section(title="Line, circle and spiral tracking: PID vs VG", markdown="".join(md),
+                   claims=claims, figures=figures, conclusions=conclusions, data=data)  # fmt: skip

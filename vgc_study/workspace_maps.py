@@ -1,0 +1,291 @@
+"""Experiment 1: |Lambda| over the workspace (paper Fig. 3) and every quantitative
+|Lambda| statement of the paper (Sec. 3.2, 3.3.2, 3.3.3, 4.2.1).
+
+All values come from ``vgc_core.sensitivity`` on the default geometry
+(docs/model.md); nothing here is fitted. The straight arm psi = 0 is a singular
+configuration: J_xpsi loses the Z direction there, and the sensitivity module gives
+|Lambda| = 0 for a move along a lost direction (the limit of ever faster rods). The
+experiment shows that limit by approaching the straight arm.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from vgc_core import (
+    Geometry,
+    LinePath,
+    plan_trial,
+    sensitivity_norm_batch,
+    tip_jacobian_batch,
+    tip_position,
+    velocity_sensitivity,
+    workspace_map,
+)
+
+from .contract import Section, claim, md_table, num, pct, percent_higher
+from .figures import pyplot, save
+
+__all__ = ["run", "PAPER", "sec33_values", "line_change"]
+
+PI = math.pi
+PAPER = {
+    "point1": ((0.0, -PI / 64, 0.0, PI / 60), 16.7055),
+    "point2": ((0.0, -PI / 64, 0.0, PI / 64), 72.5550),
+    "pointA_x": ((0.0, -PI / 24, 0.0, PI / 12), 71.5481),
+    "pointA_y": ((0.0, -PI / 24, 0.0, PI / 12), 190.7764),
+}
+"""The paper's configurations and |Lambda| values (Sec. 3.3.2, 3.3.3)."""
+PAPER_HIGHER_12 = 334.3  # "|A2| is 334.3% higher than |A1|"
+PAPER_HIGHER_XY = 166.6  # "|Ay| is 166.6% higher than |Ax|"
+PAPER_LINE_CHANGE = 85.7  # Sec. 4.2.1, Fig. 8(c)
+PAPER_TOP_XY_MIN = 120.0  # Sec. 3.2: ">= 120" along X or Y at the top centre
+PAPER_TOP_Z_MAX = 40.0  # Sec. 3.2: "<= 40" along Z there
+ANGLE_LIMIT = PI / 12
+"""Grid half-range per platform angle. The paper does not give Fig. 3's range; pi/12 is
+the largest angle among its quoted configurations (point A's beta2)."""
+
+
+def sec33_values(geometry: Geometry) -> dict[str, float]:
+    """|Lambda| at the paper's points 1, 2 (along X) and A (along X and Y)."""
+    return {
+        "point1": velocity_sensitivity(geometry, PAPER["point1"][0], "x").norm,
+        "point2": velocity_sensitivity(geometry, PAPER["point2"][0], "x").norm,
+        "pointA_x": velocity_sensitivity(geometry, PAPER["pointA_x"][0], "x").norm,
+        "pointA_y": velocity_sensitivity(geometry, PAPER["pointA_y"][0], "y").norm,
+    }
+
+
+def line_change(lam: np.ndarray) -> dict[str, float]:
+    """Three readings of "|Lambda| along the line changes by X%, from the starting point
+    to the end point" (Sec. 4.2.1): the paper does not say which."""
+    lo, hi = float(lam.min()), float(lam.max())
+    return {
+        "start": float(lam[0]),
+        "end": float(lam[-1]),
+        "min": lo,
+        "max": hi,
+        "range_percent": 100.0 * (hi - lo) / hi,
+        "start_to_peak_percent": 100.0 * (hi - lam[0]) / hi,
+        "start_to_end_percent": 100.0 * (lam[-1] - lam[0]) / lam[0],
+        "peak_inside": float(0 < int(np.argmax(lam)) < lam.size - 1),
+    }
+
+
+def _line_lambdas(geometry: Geometry, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """|Lambda| along the planned straight line (our minimum-norm plan) and along the
+    straight interpolation of the paper's start and end configurations (moving along
+    the tip velocity that interpolation produces)."""
+    plan = plan_trial(geometry, LinePath(), 1000.0, 10.0)
+    keep = np.linspace(0, plan.steps - 1, samples).astype(int)
+    lam_plan, _ = sensitivity_norm_batch(geometry, plan.config_desired[keep],
+                                         plan.direction[keep])  # fmt: skip
+    a, b = np.array(LinePath().start), np.array(LinePath().end)
+    s = np.linspace(0.0, 1.0, samples)
+    cfgs = a + s[:, None] * (b - a)
+    dirs = tip_jacobian_batch(geometry, cfgs) @ (b - a)
+    lam_interp, _ = sensitivity_norm_batch(geometry, cfgs, dirs)
+    return s, lam_plan, lam_interp
+
+
+def _approach(geometry: Geometry) -> list[tuple[float, float, float, float]]:
+    """|Lambda| along X, Y, Z at psi = eps [0, 1, 0, 1] as eps -> 0 (straight arm)."""
+    rows = []
+    for eps in (0.1, 0.01, 0.001, 1e-4, 0.0):
+        psi = eps * np.array([0.0, 1.0, 0.0, 1.0])
+        x, y, z = (velocity_sensitivity(geometry, psi, d).norm for d in "xyz")
+        rows.append((eps, x, y, z))
+    return rows
+
+
+def _figure(maps: dict[str, tuple], figures_dir: Path) -> str:
+    plt = pyplot()
+    fig = plt.figure(figsize=(15, 9), constrained_layout=True)
+    fig.suptitle("|Λ| over the workspace for motion along X, Y, Z (cf. paper Fig. 3)")
+    for col, d in enumerate("xyz"):
+        plane, full = maps[d]
+        vmax = float(np.percentile(full.lambda_norm, 99))
+        ax = fig.add_subplot(2, 3, col + 1)
+        sc = ax.scatter(plane.tips[:, 0] * 1000, plane.tips[:, 2] * 1000, c=plane.lambda_norm,
+                        s=14, cmap="jet", vmin=0, vmax=vmax)  # fmt: skip
+        ax.plot(0, tip_position(Geometry(), np.zeros(4))[2] * 1000, "k*", ms=12,
+                label="straight arm (singular)")  # fmt: skip
+        ax.set_xlabel("tip X (mm)")
+        ax.set_ylabel("tip Z (mm)")
+        ax.set_title(f"moving along {d.upper()}: bending in X-Z (α1 = α2 = 0)")
+        ax.legend(fontsize=7, loc="lower center")
+        fig.colorbar(sc, ax=ax, label="|Λ|")
+        ax3 = fig.add_subplot(2, 3, col + 4, projection="3d")
+        order = np.argsort(full.lambda_norm)
+        tips = full.tips[order] * 1000
+        sc3 = ax3.scatter(tips[:, 0], tips[:, 1], tips[:, 2], c=full.lambda_norm[order], s=3,
+                          cmap="jet", vmin=0, vmax=vmax)  # fmt: skip
+        ax3.set_xlabel("X (mm)")
+        ax3.set_ylabel("Y (mm)")
+        ax3.set_zlabel("Z (mm)")
+        ax3.set_title(f"moving along {d.upper()}: all four angles ({full.configs.shape[0]} "
+                      "configurations)", fontsize=9)  # fmt: skip
+        fig.colorbar(sc3, ax=ax3, label="|Λ|", shrink=0.7)
+    return save(fig, figures_dir, "workspace_maps.png")
+
+
+def _line_figure(s: np.ndarray, lam_plan: np.ndarray, lam_interp: np.ndarray,
+                 figures_dir: Path) -> str:  # fmt: skip
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.6), constrained_layout=True)
+    ax.plot(s, lam_plan, label="our planned line (minimum-norm IK)")
+    ax.plot(s, lam_interp, "--", label="paper's start→end configurations, interpolated")
+    ax.set_xlabel("progress along the line (0 = start, 1 = end)")
+    ax.set_ylabel("|Λ| along the moving direction")
+    ax.set_title("|Λ| along the straight line of Sec. 4.2.1 (cf. paper Fig. 8(c))")
+    ax.legend(fontsize=8)
+    return save(fig, figures_dir, "line_lambda.png")
+
+
+def run(quick: bool, figures_dir: Path) -> Section:
+    """Maps, the singular straight arm, and the paper's |Lambda| numbers beside ours."""
+    g = Geometry()
+    n_plane, n_full, n_line = (9, 5, 41) if quick else (41, 13, 401)
+    maps = {d: (workspace_map(g, d, n_plane, ANGLE_LIMIT, plane="xz"),
+                workspace_map(g, d, n_full, ANGLE_LIMIT)) for d in "xyz"}  # fmt: skip
+    figures = [_figure(maps, figures_dir)]
+    v = sec33_values(g)
+    top = {d: velocity_sensitivity(g, np.zeros(4), d).norm for d in "xyz"}
+    s, lam_plan, lam_interp = _line_lambdas(g, n_line)
+    figures.append(_line_figure(s, lam_plan, lam_interp, figures_dir))
+    line, interp = line_change(lam_plan), line_change(lam_interp)
+    approach = _approach(g)
+    h12 = percent_higher(v["point1"], v["point2"])
+    hxy = percent_higher(v["pointA_x"], v["pointA_y"])
+
+    map_rows = []
+    for d in "xyz":
+        full = maps[d][1].lambda_norm
+        map_rows.append([d.upper(), num(full.min()), num(float(np.median(full))), num(full.max()),
+                         num(top[d]), str(int((full == 0).sum()))])  # fmt: skip
+    md = (
+        f"Grid: every platform angle in [-π/12, π/12] ({n_full}⁴ = {n_full**4} configurations "
+        f"for the 3-D maps, {n_plane}² in the X-Z bending plane); |Λ| = 1/‖J_lψ J_xψ⁺ d‖ for "
+        "the unit moving direction d (Eq. 8 with Eq. 4), exact pseudo-inverse.\n\n"
+        + md_table(
+            [
+                "direction",
+                "min",
+                "median",
+                "max",
+                "at the straight arm",
+                "configurations with |Λ| = 0",
+            ],
+            map_rows,
+        )  # fmt: skip
+        + "\n**The singular straight arm.** At ψ = 0 the tip cannot move along Z (J_xψ has "
+        "rank 2), so a move along Z needs infinitely fast rods and |Λ|_Z = 0; the maps "
+        "contain that point. Approaching it along ψ = ε·[0, 1, 0, 1]:\n\n"
+        + md_table(
+            ["ε (rad)", "|Λ| X", "|Λ| Y", "|Λ| Z"],
+            [[num(e), num(x), num(y), num(z)] for e, x, y, z in approach],
+        )  # fmt: skip
+        + "\n**Along the straight line of Sec. 4.2.1** (two readings of the paper's 85.7%, "
+        "two paths between the same tips):\n\n"
+        + md_table(
+            [
+                "path",
+                "start",
+                "peak",
+                "end",
+                "(max−min)/max",
+                "(peak−start)/peak",
+                "(end−start)/start",
+                "rises then falls",
+            ],
+            [
+                [
+                    name,
+                    num(c["start"]),
+                    num(c["max"]),
+                    num(c["end"]),
+                    pct(c["range_percent"]),
+                    pct(c["start_to_peak_percent"]),
+                    pct(c["start_to_end_percent"]),
+                    "yes" if c["peak_inside"] else "no",
+                ]
+                for name, c in (
+                    ("our planned line", line),
+                    ("interpolated paper configurations", interp),
+                )
+            ],
+        )  # fmt: skip
+    )
+    claims = [
+        claim("|Λ| along X at point 1 [0, −π/64, 0, π/60] (3.3.2)", "16.7055",
+              num(v["point1"]), f"ours ÷ paper = {v['point1'] / 16.7055:.3f}",
+              "our magnitudes scale with 1/rod radius; the paper gives no rod radius"),
+        claim("|Λ| along X at point 2 [0, −π/64, 0, π/64] (3.3.2)", "72.5550",
+              num(v["point2"]), f"ours ÷ paper = {v['point2'] / 72.555:.3f}",
+              "points 1 and 2 differ by 0.0033 rad in β2 only; a smooth model cannot "
+              "jump 4x between them (docs/model.md)"),
+        claim("|Λ2| higher than |Λ1| (3.3.2)", f"{PAPER_HIGHER_12}% (4.34x)",
+              f"{h12:.1f}% ({v['point2'] / v['point1']:.2f}x)",
+              f"{h12 - PAPER_HIGHER_12:+.1f} percentage points",
+              "the paper's two configurations are too close for its ratio"),
+        claim("|Λ| along X at point A [0, −π/24, 0, π/12] (3.3.3)", "71.5481",
+              num(v["pointA_x"]), f"ours ÷ paper = {v['pointA_x'] / 71.5481:.3f}", ""),
+        claim("|Λ| along Y at point A (3.3.3)", "190.7764", num(v["pointA_y"]),
+              f"ours ÷ paper = {v['pointA_y'] / 190.7764:.3f}", ""),
+        claim("|Λy| higher than |Λx| at point A (3.3.3)", f"{PAPER_HIGHER_XY}% (2.67x)",
+              f"{hxy:.1f}% ({v['pointA_y'] / v['pointA_x']:.2f}x)",
+              f"{hxy - PAPER_HIGHER_XY:+.1f} percentage points",
+              "the direction effect; same sign" if hxy > 0 else "opposite sign"),
+        claim("|Λ| along X and Y at the top centre (3.2)", f"≥ {PAPER_TOP_XY_MIN:g}",
+              f"X {num(top['x'])}, Y {num(top['y'])}",
+              f"ours ÷ 120 = {min(top['x'], top['y']) / PAPER_TOP_XY_MIN:.3f}",
+              "holds" if min(top["x"], top["y"]) >= PAPER_TOP_XY_MIN else "below the bound"),
+        claim("|Λ| along Z at the top centre (3.2)", f"≤ {PAPER_TOP_Z_MAX:g}", num(top["z"]),
+              "within the bound" if top["z"] <= PAPER_TOP_Z_MAX else "above the bound",
+              "exactly singular along Z; the paper says 'a singularity' too"),
+        claim("change of |Λ| along the straight line (4.2.1, Fig. 8c)",
+              f"{PAPER_LINE_CHANGE}%", pct(line["range_percent"]),
+              f"{line['range_percent'] - PAPER_LINE_CHANGE:+.1f} percentage points",
+              "read as (max−min)/max along our planned line; "
+              f"(peak−start)/peak = {pct(line['start_to_peak_percent'])}, "
+              f"(end−start)/start = {pct(line['start_to_end_percent'])}; "
+              + ("rises then falls, as Fig. 8(c)" if line["peak_inside"] else
+                 "does not rise then fall")),
+    ]  # fmt: skip
+    ordering = "X/Y above Z" if min(top["x"], top["y"]) > top["z"] else "not X/Y above Z"
+    scale = [v[k] / PAPER[k][1] for k in PAPER]
+    limit_x = approach[-2][1]  # the smallest eps > 0
+    rank_top = {d: 100.0 * float(np.mean(maps[d][1].lambda_norm <= top[d])) for d in "xyz"}
+    conclusions = [
+        f"|Λ| depends on the moving direction as the paper says: at point A it is "
+        f"{v['pointA_y'] / v['pointA_x']:.2f}x higher along Y than along X (paper "
+        f"{190.7764 / 71.5481:.2f}x), and at the straight arm it is {ordering} "
+        f"({num(top['x'])} vs {num(top['z'])}, Z singular).",
+        f"At the straight arm |Λ| along X is at the {rank_top['x']:.0f}th percentile of the "
+        f"X map and along Z at the {rank_top['z']:.0f}th of the Z map (paper: the top centre "
+        "is red for X and Y, blue for Z).",
+        f"Our |Λ| magnitudes are {min(scale):.2f}-{max(scale):.2f} times the paper's at its "
+        f"quoted points, and points 1 and 2 differ {v['point2'] / v['point1']:.2f}x, not "
+        f"{72.555 / 16.7055:.2f}x.",
+    ]
+    if abs(limit_x - top["x"]) > 0.05 * top["x"]:
+        conclusions.append(
+            f"|Λ| is discontinuous at the singular straight arm: approaching it along "
+            f"ψ = ε·[0, 1, 0, 1], |Λ| along X tends to {num(limit_x)}, but it is "
+            f"{num(top['x'])} exactly at ψ = 0 (the minimum-norm pseudo-inverse changes "
+            "discontinuously where J_xψ loses rank), so VG gains jump there."
+        )
+    data = {
+        "sec33": v,
+        "top": top,
+        "top_percentile": rank_top,
+        "line": line,
+        "line_interpolated": interp,
+        "approach": approach,
+    }
+    return Section(title="|Λ| workspace maps and the paper's |Λ| numbers",
+                   markdown=md, claims=claims, figures=figures, conclusions=conclusions,
+                   data=data)  # fmt: skip
