@@ -1,0 +1,47 @@
+"""Experiment 3's fairness rules and its sensor-noise measurement."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from vgc_core import Controller, LinePath
+from vgc_core.defaults import paper_gains
+from vgc_core.tuning import tune
+from vgc_study.simulate import run_series
+from vgc_study.tracking import MAX_RMS_ERROR_M, StudyError, measured_mean_S, tune_fairly
+
+
+def test_both_controllers_get_the_same_budget_seeds_and_bound():
+    calls = []
+
+    def recording_tuner(path, controller, budget, **kw):
+        calls.append((controller, budget, kw["seed"], kw["max_rms_error_m"], kw["span_decades"]))
+        return tune(path, controller, budget, **kw)
+
+    out = tune_fairly("line", 1.0, 4, (0, 1), tuner=recording_tuner)
+    assert [r.evaluations for r in out["pid"]] == [4, 4] == [r.evaluations for r in out["vg"]]
+    assert [r.seed for r in out["pid"]] == [0, 1] == [r.seed for r in out["vg"]]
+    pid = [c[1:] for c in calls if c[0] == "pid"]
+    vg = [c[1:] for c in calls if c[0] == "vg"]
+    assert pid == vg and all(c[2] == MAX_RMS_ERROR_M for c in pid)
+
+
+def test_an_unequal_budget_is_refused():
+    def short_changing_tuner(path, controller, budget, **kw):
+        r = tune(path, controller, budget, **kw)
+        return dataclasses.replace(r, evaluations=budget - 1) if controller == "vg" else r
+
+    with pytest.raises(StudyError, match="unequal tuning budgets"):
+        tune_fairly("line", 1.0, 4, (0,), tuner=short_changing_tuner)
+
+
+def test_sensor_noise_changes_the_measurement_not_the_run():
+    r = run_series(Controller(paper_gains("line", "pid")), LinePath(), 1.0)
+    rng = np.random.default_rng(0)
+    assert measured_mean_S(r, 0.0, rng) == pytest.approx(r.result.mean_S, rel=1e-9)
+    noisy = measured_mean_S(r, 5e-4, rng)
+    # white noise of sigma per axis adds about sqrt(3) sigma^2 to S
+    assert noisy > r.result.mean_S and noisy > 0.5 * np.sqrt(3) * 5e-4**2
