@@ -149,11 +149,20 @@ def run(quick: bool, figures_dir: Path, *, seed: int = 0) -> Section:
             runs[("table2", kind, c)] = run_series(Controller(paper_gains(kind, c)),
                                                    default_path(kind), dur)  # fmt: skip
         name, red = _figure(runs[("table2", kind, "pid")], runs[("table2", kind, "vg")],
-                            "PID, paper gains", "VG, paper gains",
+                            "paper gains", "paper gains",
                             f"{kind}: the paper's gains, PID (A) vs VG (B), {dur:g} s",
                             figures_dir, f"tracking_{kind}_paper_gains.png")  # fmt: skip
         figures.append(name)
-        table2[kind] = {"reduction": red, **{c: runs[("table2", kind, c)].result for c in
+        pid_gains = paper_gains(kind, "pid")
+        lam_mean = runs[("table2", kind, "pid")].result.lambda_norm.mean
+        matched = VGGains(k1=pid_gains.kp * lam_mean, ki=pid_gains.ki, k2=pid_gains.kd / lam_mean)
+        runs[("matched", kind, "vg")] = run_series(Controller(matched), default_path(kind), dur)
+        matched_s = runs[("matched", kind, "vg")].result.mean_S
+        table2[kind] = {
+            "matched": matched,
+            "matched_reduction": _red(runs[("table2", kind, "pid")].result.mean_S, matched_s),
+            "lambda_mean": lam_mean,
+"reduction": red, **{c: runs[("table2", kind, c)].result for c in
                                               ("pid", "vg")}}  # fmt: skip
     tuned: dict[str, dict[str, list[TuneResult]]] = {}
     best: dict[str, dict[str, TuneResult | None]] = {}
@@ -172,8 +181,8 @@ def run(quick: bool, figures_dir: Path, *, seed: int = 0) -> Section:
                 runs[("tuned", kind, c)] = run_series(_controller(c, b.gains),
                                                       default_path(kind), dur)  # fmt: skip
             name, tuned_red[kind] = _figure(
-                runs[("tuned", kind, "pid")], runs[("tuned", kind, "vg")], "PID, tuned",
-                "VG, tuned", f"{kind}: each controller tuned for it (equal budget), PID (A) "
+                runs[("tuned", kind, "pid")], runs[("tuned", kind, "vg")], "tuned",
+                "tuned", f"{kind}: each controller tuned for it (equal budget), PID (A) "
                 f"vs VG (B), {dur:g} s", figures_dir, f"tracking_{kind}_tuned.png")  # fmt: skip
             figures.append(name)
     sim = Simulator()  # (c) cross-path
@@ -193,6 +202,8 @@ def run(quick: bool, figures_dir: Path, *, seed: int = 0) -> Section:
     rng = np.random.default_rng(seed)  # (d) tip-sensor noise in the measurement
     noise: dict[tuple[str, str, float], dict[str, float | None]] = {}
     for (which, kind, c), r in runs.items():
+        if which == "matched":
+            continue
         for sigma in NOISE_LEVELS_M:
             noise.setdefault((which, kind, sigma), {})[c] = measured_mean_S(r, sigma, rng)
     floor = {sigma: _noise_floor(sigma, rng) for sigma in NOISE_LEVELS_M}
@@ -229,6 +240,8 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
                 "RMS error PID / VG (mm)",
                 "VG vs PID",
                 "paper",
+                "VG kp, kd over the trial",
+                "VG matched to PID at mean |Λ|: VG vs PID",
             ],
             [
                 [
@@ -240,10 +253,18 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
                     f"{t['pid'].rms_error_m * 1000:.3f} / {t['vg'].rms_error_m * 1000:.3f}",
                     pct(t["reduction"]),
                     pct(PAPER_REDUCTION[k]),
+                    f"kp {t['vg'].kp.min:.4g}…{t['vg'].kp.max:.4g}, kd {t['vg'].kd.min:.3g}…"
+                    f"{t['vg'].kd.max:.3g} (PID {_gains_text(paper_gains(k, 'pid').to_dict())})",
+                    f"{pct(t['matched_reduction'])} ({_gains_text(t['matched'].to_dict())})",
                 ]
                 for k, t in table2.items()
             ],
         ),
+        "\nTable 2's k1, k2 were chosen for the paper's |Λ| (tens to hundreds); ours is "
+        "smaller (experiment 1), so on our arm they give VG stiffer gains than the PID it is "
+        "compared with (the kp, kd column). The last column runs VG with k1 = kp·mean|Λ|, "
+        "k2 = kd/mean|Λ| from the same row's PID gains and the path's mean |Λ| under PID: "
+        "VG then has PID's gains on average and differs only in how it varies them.\n",
         "\n### (b) Each controller tuned for the path, equal budget\n\n"
         f"Cross-entropy search in log-gain space (`vgc_core.tuning.tune`), {cfg.budget} "
         f"simulated trials per controller per seed, population {cfg.population}, seeds "
@@ -389,6 +410,13 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
     conclusions = [f"With the paper's gains, {_verdict(table2[k]['reduction'], k)} (paper "
                    f"{PAPER_REDUCTION[k]}%)." for k in PATHS]  # fmt: skip
     conclusions += [
+        f"With VG's k1, k2 matched to the paper's PID gains at the mean |Λ| of the {k} "
+        f"({table2[k]['lambda_mean']:.3g}), "
+        + _verdict(table2[k]["matched_reduction"], k).replace(f" on the {k}", "")
+        + "."
+        for k in PATHS
+    ]
+    conclusions += [
         f"After equal-budget tuning ({len(cfg.seeds)} seed(s) × {cfg.budget} "
         f"trials per controller), {_verdict(tuned_red[k], k)}."
         for k in PATHS
@@ -436,6 +464,7 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
         )
     )
     data = {"table2_reduction": {k: table2[k]["reduction"] for k in PATHS},
+            "matched_reduction": {k: table2[k]["matched_reduction"] for k in PATHS},
             "tuned_reduction": tuned_red, "seed_reductions": seed_reds,
             "best_gains": {k: {c: (b.gains if (b := best[k][c]) else None) for c in
                                ("pid", "vg")} for k in PATHS},

@@ -171,8 +171,9 @@ def compare_series(
 
 def comparison_figure(comparison: Comparison, out: Path | str, title: str | None = None) -> Path:
     """Write the comparison as a PNG in the layout of the paper's Figs. 8, 9, 11:
-    (a) both actual paths over the desired one, (b) S(k), (c) |Lambda|, (d) kp, (e) kd.
-    ``title`` (optional) heads the whole figure."""
+    (a) both actual paths over the desired one, (b) S(k), (c) |Lambda|, (d) kp, (e) kd,
+    and under (a) the tracking error against time (millimetre errors are invisible on a
+    path hundreds of millimetres long). ``title`` (optional) heads the whole figure."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -186,7 +187,8 @@ def comparison_figure(comparison: Comparison, out: Path | str, title: str | None
     if title:
         fig.suptitle(title)
     grid = fig.add_gridspec(3, 2, width_ratios=[1.1, 1.0])
-    ax_path = fig.add_subplot(grid[:, 0])
+    left = grid[:, 0].subgridspec(2, 1, height_ratios=[2.3, 1.0])
+    ax_path = fig.add_subplot(left[0, 0])
     desired = a["x_desired"]
     spans = np.ptp(desired, axis=0)
     i, j = (0, 1) if spans[2] < min(spans[0], spans[1]) else (0, 2)
@@ -203,6 +205,13 @@ def comparison_figure(comparison: Comparison, out: Path | str, title: str | None
         title += f" — mean S: B is {red:.1f}% {'below' if red >= 0 else 'above'} A"
     ax_path.set_title(title)
     ax_path.legend(fontsize=8, loc="best")
+    ax_err = fig.add_subplot(left[1, 0])
+    ax_err.plot(a["x"], a["error"] * 1000, lw=0.9, label="A")
+    ax_err.plot(b["x"], b["error"] * 1000, lw=0.9, label="B")
+    ax_err.set_title("tracking error |x_actual − x_desired|")
+    ax_err.set_ylabel("mm")
+    ax_err.set_xlabel(xlabel)
+    ax_err.legend(fontsize=8)
     ax_s = fig.add_subplot(grid[0, 1])
     ax_s.semilogy(a["x_S"], a["S"], lw=0.9, label="A")
     ax_s.semilogy(b["x_S"], b["S"], lw=0.9, label="B")
