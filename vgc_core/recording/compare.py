@@ -202,7 +202,7 @@ def comparison_figure(comparison: Comparison, out: Path | str, title: str | None
     red = comparison.mean_S_reduction_percent
     title = "(a) tip paths"
     if red is not None:
-        title += f" — mean S: B is {red:.1f}% {'below' if red >= 0 else 'above'} A"
+        title += f" — mean S: B is {abs(red):.1f}% {'below' if red >= 0 else 'above'} A"
     ax_path.set_title(title)
     ax_path.legend(fontsize=8, loc="best")
     ax_err = fig.add_subplot(left[1, 0])
