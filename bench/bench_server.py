@@ -114,6 +114,7 @@ def browser_fps(server, seconds: float) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--repeat", type=int, default=1, help="trials per viewer count")
     parser.add_argument("--priority", choices=("auto", "fifo", "nice", "off"), default="auto",
                         help="the robot process's scheduling (VGC_ROBOT_PRIORITY)")  # fmt: skip
     args = parser.parse_args()
@@ -131,7 +132,7 @@ def main() -> None:
         print(f"robot process: pid {proc['pid']}, scheduling {proc['priority']} "
               f"(asked: {args.priority})")  # fmt: skip
         try:
-            for n in (0, 1, 10):
+            for n in [v for v in (0, 1, 10) for _ in range(args.repeat)]:
                 r = pacing(server, n, seconds)
                 print(
                     f"1 kHz trial, {n:2d} telemetry viewers + 3-D scene: block lateness p50 "

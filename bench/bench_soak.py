@@ -65,20 +65,24 @@ def main() -> None:
         trials = 0
         try:
             with server.client() as c:
+                robot_pid = c.get("/api/robot").json()["robot_process"]["pid"]
                 while time.monotonic() < end:
                     t = c.post("/api/trials", json={"duration_s": 20, "record": False}).json()
                     wait_status(c, t["id"], timeout=120)
                     trials += 1
-                    samples.append((time.monotonic(), rss_mb(server.proc.pid)))
-                    print(f"after trial {trials}: RSS {samples[-1][1]:.0f} MB, scene frames to "
-                          f"the browser {frames[0]}", flush=True)  # fmt: skip
+                    samples.append((rss_mb(server.proc.pid), rss_mb(robot_pid)))
+                    print(f"after trial {trials}: RSS web {samples[-1][0]:.0f} MB, robot process "
+                          f"{samples[-1][1]:.0f} MB, scene frames to the browser {frames[0]}",
+                          flush=True)  # fmt: skip
         finally:
             stop.set()
             stop_server(server)
-        first, last = samples[0][1], samples[-1][1]
-        print(f"{trials} trials in {args.minutes:g} min: RSS {first:.0f} -> {last:.0f} MB "
-              f"({last - first:+.0f} MB); scene frames kept updating; telemetry viewers "
-              f"received {counts[0]} and {counts[1]} messages")  # fmt: skip
+        (web0, robot0), (web1, robot1) = samples[0], samples[-1]
+        print(f"{trials} trials in {args.minutes:g} min: RSS web process {web0:.0f} -> "
+              f"{web1:.0f} MB ({web1 - web0:+.0f} MB), robot process {robot0:.0f} -> "
+              f"{robot1:.0f} MB ({robot1 - robot0:+.0f} MB); scene frames to the browser "
+              f"{frames[0]}; telemetry viewers received {counts[0]} and {counts[1]} "
+              "messages")  # fmt: skip
 
 
 if __name__ == "__main__":

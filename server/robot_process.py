@@ -26,6 +26,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import dataclasses
+import gc
 import itertools
 import math
 import multiprocessing
@@ -51,6 +52,7 @@ from vgc_core.recording import TrialRecorder
 from vgc_core.spec import TrialSpec
 
 from .errors import RobotProcessDied
+from .realtime import Scheduling
 
 __all__ = ["RobotConfig", "RobotProcess", "TrialStarted"]
 
@@ -258,8 +260,9 @@ class _Outbox:
     Blocks beyond PENDING_BLOCKS are dropped (the viewers miss them; the recording,
     written in this process, does not); replies and results are never dropped."""
 
-    def __init__(self, conn: Connection) -> None:
+    def __init__(self, conn: Connection, scheduling: Scheduling) -> None:
         self._conn = conn
+        self._scheduling = scheduling
         self._queue: collections.deque = collections.deque()
         self._blocks = 0
         self._cv = threading.Condition()
@@ -289,6 +292,7 @@ class _Outbox:
         self._thread.join(10)
 
     def _run(self) -> None:
+        self._scheduling.background()
         while True:
             with self._cv:
                 while not self._queue and not self._closed:
@@ -308,9 +312,10 @@ class _TrialRun:
     """One trial in the child: plans, then runs the loop, on its own thread."""
 
     def __init__(
-        self, backend: Backend, config: RobotConfig, outbox: _Outbox, req: int, trial_id: str,
-        spec: TrialSpec, record: bool,
+        self, backend: Backend, config: RobotConfig, outbox: _Outbox, scheduling: Scheduling,
+        req: int, trial_id: str, spec: TrialSpec, record: bool,
     ) -> None:  # fmt: skip
+        self.scheduling = scheduling
         self.backend = backend
         self.config = config
         self.outbox = outbox
@@ -339,6 +344,7 @@ class _TrialRun:
                 self.loop.abort(reason)
 
     def _run(self) -> None:
+        self.scheduling.normal()  # planning and the recorder's thread: ordinary work
         spec = self.spec
         recorder = None
         try:
@@ -347,6 +353,7 @@ class _TrialRun:
             plan = plan_trial(self.backend.geometry, path, spec.rate_hz, spec.duration)
             loop = ControlLoop(self.backend, controller, plan, realtime=True)
             if self.record:
+                self.scheduling.background()  # the recorder's writer thread inherits it
                 recorder = TrialRecorder(self.config.recordings, plan, controller, self.backend,
                                          realtime=True)  # fmt: skip
                 recorder.open()
@@ -370,7 +377,9 @@ class _TrialRun:
         desired = np.vstack([plan.x_desired[::stride], plan.x_desired[-1:]])
         name = recorder.path.name if recorder is not None and recorder.path else None
         self.outbox.reply(self.req, True, TrialStarted(name, plan.rate_hz, plan.steps, desired))
+        self.scheduling.raised()  # the loop alone preempts the rest
         result = loop.run()
+        self.scheduling.normal()
         if recorder is not None:
             recorder.finish(result)
             if recorder.error is not None and result.status == "completed":
@@ -397,12 +406,19 @@ def _child_main(config: RobotConfig, commands: Connection, events: Connection) -
     or the web process goes away."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _on_sigterm)
-    priority = _raise_priority()
-    outbox = _Outbox(events)
+    scheduling = Scheduling()
+    outbox = _Outbox(events, scheduling)
     backend = make_backend(config.backend, config.serial_port, watchdog_ms=config.watchdog_ms,
                            reply_timeout_ms=config.reply_timeout_ms,
                            rod_speed_limit=config.rod_speed_limit)  # fmt: skip
     _warm_up(backend)
+    # Everything loaded so far lives as long as the process: keep the collector from
+    # walking it again in every full collection (those still take ~10 ms now and then,
+    # logged with gc.callbacks; docs/performance.md).
+    gc.collect()
+    gc.freeze()
+    scheduling.raised()  # this thread receives the emergency stop
+    priority = scheduling.description
     outbox.put(("ready", backend.geometry, backend.name, priority))
     run: _TrialRun | None = None
     why_end = "the server process ended"
@@ -417,7 +433,7 @@ def _child_main(config: RobotConfig, commands: Connection, events: Connection) -
                 if run is not None and run.thread.is_alive():
                     outbox.reply(req, False, RuntimeError("a trial is already running"))
                     continue
-                run = _TrialRun(backend, config, outbox, req, *message[2:])
+                run = _TrialRun(backend, config, outbox, scheduling, req, *message[2:])
             elif kind == "stop":
                 if run is not None:
                     run.stop()
@@ -463,30 +479,6 @@ def _warm_up(backend: Backend) -> None:
             recorder.open()
             loop.subscribe(recorder)
             recorder.finish(loop.run())
-
-
-def _raise_priority() -> str:
-    """Ask the OS to run this process before the web server's threads: SCHED_FIFO when
-    permitted (root or CAP_SYS_NICE), else a lower nice value, else nothing. Returns
-    what was obtained. Measured on 2 cores with ten telemetry viewers and the scene:
-    p99 lateness 0.14 ms with SCHED_FIFO, 0.7 ms with nice -10, 1.7 ms without
-    (docs/performance.md). The loop sleeps between blocks, so a real-time policy does
-    not starve the machine; Linux also caps real-time threads at 95% of a core.
-    ``VGC_ROBOT_PRIORITY`` = auto (default), fifo, nice or off chooses."""
-    mode = os.environ.get("VGC_ROBOT_PRIORITY", "auto")
-    if mode == "off":
-        return "normal"
-    if mode in ("auto", "fifo"):
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
-            return "SCHED_FIFO 10"
-        except (OSError, AttributeError):
-            pass
-    try:
-        os.setpriority(os.PRIO_PROCESS, 0, -10)
-        return "nice -10"
-    except OSError:
-        return "normal"
 
 
 def _config(backend: Backend) -> list[float]:

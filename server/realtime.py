@@ -1,0 +1,97 @@
+"""Real-time scheduling for the robot process's control-loop thread (Linux).
+
+Only the threads whose lateness matters run at a raised priority: the control loop and
+the command thread that receives an emergency stop. Everything else in the robot
+process (planning, the recorder's writer, the sender of blocks to the web process) runs
+at normal priority, so the loop preempts it. Measured (docs/performance.md): with the
+whole process at SCHED_FIFO, the recorder's writer thread, inheriting the policy,
+could hold the CPU and the interpreter lock for tens of ms (a 105 ms stall in one 10 s
+trial); with it at normal priority the loop's worst case stays under a millisecond.
+
+On Linux scheduling policy and nice value belong to each thread: every call here
+changes only the calling thread. SCHED_FIFO needs root, CAP_SYS_NICE or an
+RLIMIT_RTPRIO of at least ``FIFO_PRIORITY`` (docker/compose.yaml sets it); without,
+a nice value of ``NICE`` is tried, then nothing. ``VGC_ROBOT_PRIORITY`` = auto
+(default), fifo, nice or off chooses.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+
+__all__ = ["Scheduling", "FIFO_PRIORITY", "NICE"]
+
+FIFO_PRIORITY = 10
+NICE = -10
+BACKGROUND_FIFO_PRIORITY = 5
+BACKGROUND_NICE = -5
+MODES = ("auto", "fifo", "nice", "off")
+
+
+class Scheduling:
+    """What the OS grants this process, and how to apply it to the calling thread."""
+
+    def __init__(self, mode: str | None = None) -> None:
+        mode = mode or os.environ.get("VGC_ROBOT_PRIORITY", "auto")
+        if mode not in MODES:
+            mode = "auto"
+        self.kind = "normal"
+        if mode in ("auto", "fifo") and self._try_fifo():
+            self.kind = "fifo"
+        elif mode != "off" and self._try_nice():
+            self.kind = "nice"
+        self.normal()  # probed on the calling thread; it raises itself when it needs to
+
+    @property
+    def description(self) -> str:
+        """'SCHED_FIFO 10', 'nice -10' or 'normal' (reported by /api/robot)."""
+        return {"fifo": f"SCHED_FIFO {FIFO_PRIORITY}", "nice": f"nice {NICE}"}.get(
+            self.kind, "normal"
+        )
+
+    def raised(self) -> None:
+        """Run the calling thread at the granted priority (the loop, the commands)."""
+        if self.kind == "fifo":
+            self._try_fifo()
+        elif self.kind == "nice":
+            self._try_nice()
+
+    def background(self) -> None:
+        """Run the calling thread below the loop but above everything outside the
+        robot process (the recorder's writer, the sender of blocks). Were they ordinary
+        threads, another process could preempt one while it holds the interpreter lock,
+        and the loop would wait for the lock behind that process: priority inversion."""
+        if self.kind == "fifo":
+            self._try_fifo(BACKGROUND_FIFO_PRIORITY)
+        elif self.kind == "nice":
+            self._try_nice(BACKGROUND_NICE)
+
+    def normal(self) -> None:
+        """Run the calling thread as an ordinary one."""
+        self.normal_thread()
+
+    @staticmethod
+    def normal_thread() -> None:
+        """Run the calling thread as an ordinary one: SCHED_OTHER, nice 0 (lowering is
+        always permitted; a thread created by a raised one inherits its priority)."""
+        with contextlib.suppress(OSError, AttributeError):
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        with contextlib.suppress(OSError):
+            os.setpriority(os.PRIO_PROCESS, 0, 0)
+
+    @staticmethod
+    def _try_fifo(priority: int = FIFO_PRIORITY) -> bool:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            return True
+        except (OSError, AttributeError):
+            return False
+
+    @staticmethod
+    def _try_nice(nice: int = NICE) -> bool:
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, nice)
+            return True
+        except OSError:
+            return False
