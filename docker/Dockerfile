@@ -28,6 +28,7 @@ COPY pyproject.toml README.md ./
 COPY vgc_core ./vgc_core
 COPY vgc_cli ./vgc_cli
 COPY server ./server
+COPY vgc_study ./vgc_study
 RUN pip install . && cd / && rm -rf /tmp/vgc-lab-src
 # The dashboard's static files (served at /).
 COPY web /opt/vgc-lab/web

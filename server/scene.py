@@ -116,6 +116,7 @@ class ArmScene:
         self._replay_drawn = -1
         self._stop = threading.Event()
         self._build()
+        self.render()  # the arm at rest is on screen before the first viewer asks
         self._thread = threading.Thread(target=self._render_loop, name="scene", daemon=True)
         self._thread.start()
 
