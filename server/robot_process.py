@@ -33,6 +33,7 @@ import multiprocessing
 import os
 import signal
 import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass
@@ -61,6 +62,8 @@ PATH_POINTS = 4000
 PENDING_BLOCKS = 200
 """Blocks (2 s at 100 blocks/s) the child holds for a web process that is not reading."""
 READY_TIMEOUT_S = 60.0
+DESCRIBE_MAX_AGE_S = 0.1
+"""How stale /api/robot's backend state may be (the web process caches it)."""
 REPLY_TIMEOUT_S = 120.0
 """Planning a 2-million-step trial takes seconds; a reply later than this is a fault."""
 
@@ -112,11 +115,14 @@ class RobotProcess:
         self._active: str | None = None
         """The trial the child runs (started and not finished), if any."""
         self._closing = False
+        self._describe_lock = threading.Lock()
         self.restarts = 0
         self._spawn()
 
     # -- lifecycle -------------------------------------------------------------------
     def _spawn(self) -> None:
+        self._described: tuple[float, dict[str, Any]] | None = None
+        self._describing: Future | None = None
         cmd_child, cmd = self._ctx.Pipe(duplex=False)
         events, events_child = self._ctx.Pipe(duplex=False)
         self._ready: Future = Future()
@@ -192,10 +198,22 @@ class RobotProcess:
         with contextlib.suppress(OSError):  # no child: nothing is driven
             self._send(("estop", 0, reason))
 
-    def describe(self) -> dict[str, Any]:
-        """The backend's description and the arm's configuration (rad)."""
+    def describe(self, max_age_s: float = DESCRIBE_MAX_AGE_S) -> dict[str, Any]:
+        """The backend's description and the arm's configuration (rad), at most
+        ``max_age_s`` old: concurrent callers share one request to the child, so fifty
+        clients polling /api/robot cost the robot process a few answers a second."""
         self._ensure_running()
-        return self._request("describe").result(REPLY_TIMEOUT_S)
+        with self._describe_lock:
+            cached = self._described
+            if cached is not None and time.monotonic() - cached[0] <= max_age_s:
+                return cached[1]
+            future = self._describing
+            if future is None or future.done():
+                future = self._describing = self._request("describe")
+        answer = future.result(REPLY_TIMEOUT_S)
+        with self._describe_lock:
+            self._described = (time.monotonic(), answer)
+        return answer
 
     # -- plumbing --------------------------------------------------------------------
     def _request(self, kind: str, *args: object) -> Future:

@@ -92,6 +92,7 @@ class TrialManager:
         self._trials: dict[str, Trial] = {}
         self._ids = itertools.count(1)
         self._current: Trial | None = None
+        self._newest_config: np.ndarray | None = None
         self.scene = None
         """The 3-D scene (ArmScene), set by the app when it runs one."""
 
@@ -102,8 +103,13 @@ class TrialManager:
         return self.robot.geometry
 
     def describe(self) -> dict[str, object]:
-        """The backend's name, description and the arm's configuration (rad)."""
-        return {"backend": self.robot.backend_name, **self.robot.describe()}
+        """The backend's name, description and the arm's configuration (rad): during a
+        trial the configuration of its newest block."""
+        robot = {"backend": self.robot.backend_name, **self.robot.describe()}
+        newest = self._newest_config
+        if self.current is not None and newest is not None:
+            robot["config"] = [float(v) for v in newest]
+        return robot
 
     def list(self) -> list[Trial]:
         return list(self._trials.values())
@@ -164,6 +170,8 @@ class TrialManager:
         trial = self._trials.get(trial_id)
         if trial is not None:
             trial.steps_done = block.first + len(block)
+        if len(block):
+            self._newest_config = block.config[-1]
         self.hub(block)
         if self.scene is not None:
             self.scene(block)
