@@ -46,9 +46,11 @@ import numpy as np
 from vgc_core import ControlLoop, plan_trial
 from vgc_core.backends.base import Backend, SampleBlock
 from vgc_core.backends.select import make_backend
+from vgc_core.dynamics import ArmDynamics
 from vgc_core.errors import VgcError
 from vgc_core.geometry import Geometry
 from vgc_core.loop import TrialResult
+from vgc_core.plants import Plant
 from vgc_core.recording import TrialRecorder
 from vgc_core.spec import TrialSpec
 
@@ -78,6 +80,8 @@ class RobotConfig:
     reply_timeout_ms: float = 20.0
     rod_speed_limit: float = 0.5
     recordings: Path = Path("recordings")
+    plant: Plant | None = None
+    dynamics: ArmDynamics | None = None
 
 
 @dataclass(frozen=True)
@@ -428,7 +432,8 @@ def _child_main(config: RobotConfig, commands: Connection, events: Connection) -
     outbox = _Outbox(events, scheduling)
     backend = make_backend(config.backend, config.serial_port, watchdog_ms=config.watchdog_ms,
                            reply_timeout_ms=config.reply_timeout_ms,
-                           rod_speed_limit=config.rod_speed_limit)  # fmt: skip
+                           rod_speed_limit=config.rod_speed_limit, plant=config.plant,
+                           dynamics=config.dynamics)  # fmt: skip
     _warm_up(backend)
     # Everything loaded so far lives as long as the process: keep the collector from
     # walking it again in every full collection (those still take ~10 ms now and then,
@@ -486,7 +491,11 @@ def _warm_up(backend: Backend) -> None:
 
     from vgc_core.backends.simulator import Simulator
 
-    sim = Simulator(geometry=backend.geometry)
+    sim = Simulator(
+        geometry=backend.geometry,
+        dynamics=getattr(backend, "dynamics", None),
+        plant=getattr(backend, "plant", None),
+    )  # the same compiled paths
     for kind in ("pid", "vg"):
         spec = TrialSpec(path="step", controller=kind, duration_s=0.05)
         controller = spec.build_controller()

@@ -6,7 +6,8 @@ import ipaddress
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from vgc_core import InvalidParameter
+from vgc_core import ArmDynamics, InvalidParameter
+from vgc_core.plants import Plant
 
 __all__ = ["Settings", "is_loopback"]
 
@@ -44,6 +45,10 @@ class Settings:
     """Default rate of the telemetry WebSocket."""
     scene: bool = True
     """Run the viser 3-D scene (served under /viser/)."""
+    plant: Plant | None = None
+    """The simulated actuator model (backend 'sim' only; None: the paper's direct drive)."""
+    dynamics: ArmDynamics | None = None
+    """The simulated arm's dynamics (backend 'sim' only; None: Table 1)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "recordings", Path(self.recordings))
@@ -55,6 +60,8 @@ class Settings:
             raise InvalidParameter(
                 "serial_port", self.serial_port, "a pyserial URL with --backend serial, only then"
             )
+        if self.backend != "sim" and (self.plant is not None or self.dynamics is not None):
+            raise InvalidParameter("plant", self.plant, "a simulated plant only with --backend sim")
         if self.token is not None and len(self.token) < 8:
             raise InvalidParameter("token", "(hidden)", "at least 8 characters")
         if not is_loopback(self.host) and not self.token:

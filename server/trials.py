@@ -86,6 +86,7 @@ class TrialManager:
             backend=settings.backend, serial_port=settings.serial_port,
             watchdog_ms=settings.watchdog_ms, reply_timeout_ms=settings.reply_timeout_ms,
             rod_speed_limit=settings.rod_speed_limit, recordings=settings.recordings,
+            plant=settings.plant, dynamics=settings.dynamics,
         )  # fmt: skip
         self.robot = RobotProcess(config, self._on_block, self._on_finished)
         self._lock = threading.Lock()

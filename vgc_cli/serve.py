@@ -10,6 +10,7 @@ from vgc_core import InvalidParameter
 
 from .backend_options import add_backend_options
 from .output import fail
+from .plant_options import add_plant_options, is_default, plant_from_args
 
 PING_S = 5.0
 """WebSocket keepalive: ping every PING_S seconds, drop a client that has not answered
@@ -22,6 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8000, help="port (default 8000)")
     add_backend_options(p)
+    add_plant_options(p)
     p.add_argument("--recordings", default="recordings", metavar="DIR", help="recordings folder")
     p.add_argument(
         "--token", default=os.environ.get("VGC_TOKEN") or None,
@@ -44,18 +46,21 @@ def execute(args: argparse.Namespace) -> int:
     from server.settings import Settings
 
     try:
+        plant, dynamics = plant_from_args(args)
+        simulated = {} if is_default(plant, dynamics) else {"plant": plant, "dynamics": dynamics}
         settings = Settings(
             host=args.host, port=args.port, backend=args.backend, recordings=args.recordings,
             token=args.token, serial_port=args.serial_port, watchdog_ms=args.watchdog_ms,
             reply_timeout_ms=args.reply_timeout_ms, scene=args.scene,
-            rod_speed_limit=args.rod_speed_limit,
+            rod_speed_limit=args.rod_speed_limit, **simulated,
         )  # fmt: skip
     except InvalidParameter as err:
         return fail(str(err))
     shown = "localhost" if settings.host in ("127.0.0.1", "::1") else settings.host
     base = f"http://{shown}:{settings.port}"
     sys.stderr.write(
-        f"vgc-lab on {base}/ (backend {settings.backend}, recordings in {settings.recordings})\n"
+        f"vgc-lab on {base}/ (backend {settings.backend}{_plant_note(settings)}, recordings in "
+        f"{settings.recordings})\n"
         f"  REST API  {base}/api   (OpenAPI: {base}/docs)\n"
         f"  3-D scene {base}/viser/\n"
     )
@@ -65,3 +70,10 @@ def execute(args: argparse.Namespace) -> int:
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="warning",
                 ws="auto", ws_ping_interval=PING_S, ws_ping_timeout=PING_S)  # fmt: skip
     return 0
+
+
+def _plant_note(settings) -> str:
+    if settings.plant is None and settings.dynamics is None:
+        return ""
+    kind = settings.plant.kind if settings.plant is not None else "direct"
+    return f", plant {kind}"

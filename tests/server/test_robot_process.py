@@ -131,3 +131,33 @@ def test_many_readers_of_the_robot_state_share_one_request(tmp_path):
     finally:
         robot.close()
     assert not robot._process.is_alive()
+
+
+def test_serve_runs_a_chosen_simulated_plant(tmp_path):
+    from .conftest import start_server, stop_server
+
+    s = start_server(tmp_path, "--plant", "two_mass", "--plant-option", "friction_n=2",
+                     "--arm-damping-scale", "0.5")  # fmt: skip
+    try:
+        with s.client() as c:
+            plant = c.get("/api/robot").json()["description"]["plant"]
+            assert plant["kind"] == "two_mass" and plant["friction_n"] == 2.0
+            body = {"path": {"kind": "step"}, "duration_s": 0.5, "controller": "pid",
+                    "gains": {"kp": 20, "ki": 2, "kd": 0.2}}  # fmt: skip
+            trial = c.post("/api/trials", json=body).json()
+            done = wait_status(c, trial["id"])
+            assert done["status"] == "completed", done["result"]["reason"]
+    finally:
+        stop_server(s)
+    with Recording.open(s.recordings / trial["recording"]) as rec:
+        text = str(rec.metadata)
+    assert "two_mass" in text and "damping_scale" in text
+
+
+def test_serve_refuses_a_bad_plant_option_with_a_sentence(tmp_path):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "vgc_cli", "serve", "--plant-option", "banana=1"],
+                       capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert r.returncode != 0 and "banana" in r.stderr and "friction" not in r.stdout
