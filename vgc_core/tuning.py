@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .backends.simulator import Simulator, batch_scores
-from .controllers import Controller, PIDGains, VGGains
+from .controllers import Controller, PIDGains, ServoSettings, VGGains
 from .defaults import DEFAULT_DURATION_S, paper_gains
 from .errors import InvalidParameter
 from .fluctuation import sample_stride
@@ -168,13 +168,16 @@ def tune(
     span_decades: float = SPAN_DECADES,
     simulator: Simulator | None = None,
     plant: Plant | None = None,
+    servo: ServoSettings | None = None,
     progress: Progress | None = None,
 ) -> TuneResult:
     """The gains of ``controller`` ('pid' or 'vg') with the lowest mean S on ``path``.
 
     The simulated robot is ``simulator``, or a default one driven by ``plant`` (the
     gains that suit one actuator model need not suit another, so the study tunes
-    per plant); give one or the other, not both.
+    per plant); give one or the other, not both. ``servo`` (default: the encoder
+    servo of ``ServoSettings()``) is the same for every gain set tried, e.g.
+    ``ServoSettings(error_source="task")`` to tune a task-space servo.
     """
     if controller not in GAIN_NAMES:
         raise InvalidParameter("controller", controller, "pid or vg")
@@ -190,11 +193,12 @@ def tune(
     if not (math.isfinite(span_decades) and 0.1 <= span_decades <= 6):
         raise InvalidParameter("span_decades", span_decades, "from 0.1 to 6 decades")
     lower, upper = start - span_decades, start + span_decades
+    servo_settings = ServoSettings() if servo is None else servo
     stride = sample_stride(plan.dt)
     scored: dict[bytes, np.ndarray] = {}
 
     def objective(xs: np.ndarray) -> np.ndarray:
-        controllers = [Controller(_gains(controller, 10.0**x)) for x in xs]
+        controllers = [Controller(_gains(controller, 10.0**x), servo_settings) for x in xs]
         scores = batch_scores(sim, controllers, plan, stride)
         for x, s in zip(xs, scores, strict=True):
             scored[x.tobytes()] = s

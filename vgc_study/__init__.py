@@ -20,6 +20,7 @@ EXPERIMENTS: list[str] = [
     "workspace_maps",  # 1. |Lambda| over the workspace (Fig. 3) and Sec. 3.3's ratios
     "small_moves",  # 2. small moves with fixed PID gains (Sec. 3.3.2, 3.3.3; Figs. 5, 6)
     "tracking",  # 3. line, circle, spiral: PID vs VG (Sec. 4.2, 5.2; Figs. 8, 9, 11)
+    "actuators",  # 4. per plant: does S grow with |Lambda|, does tuned VG win?
 ]
 """Module names under ``vgc_study``, in report order."""
 

@@ -13,11 +13,20 @@ runs the *same* gains, a tenth of Table 2's for the path (stable on all of them)
 direct drive also runs Table 2's own gains for reference. Nothing is tuned to the
 result; the numbers are reported as they come out.
 
-Contract: ``run(quick, figures_dir) -> {"title", "markdown", "claims", "figures"}``.
+Second half (the issue's question): for a few plants -- the direct drive and the
+two-mass drive, each with Table 1's arm damping and with x0.01, and the variant(s)
+with the strongest rho in the first half -- PID and VG are each tuned on the line and
+the circle by ``tracking.tune_fairly`` (the same search, range rule, RMS-error bound
+and budget for both), and VG's mean-S reduction after tuning is set beside rho. A
+plant shows the paper's phenomenon when both hold on a path: (i) rho >
+``CORRELATION_HOLDS`` and (ii) tuned VG has the lower mean S (``plant_verdicts``).
+
+Contract: ``run(quick, figures_dir, *, seed) -> Section`` (``vgc_study.contract``).
 """
 
 from __future__ import annotations
 
+import math
 import pathlib
 from dataclasses import dataclass
 
@@ -36,9 +45,15 @@ from vgc_core import (
     plan_trial,
     sample_stride,
 )
+from vgc_core.backends.simulator import batch_scores
 from vgc_core.defaults import DEFAULT_DURATION_S, paper_gains
 from vgc_core.paths import default_path
 from vgc_core.plants import Plant
+from vgc_core.tuning import SPAN_DECADES
+
+from .contract import Claim, Section, claim, md_table, num, pct, reduction_percent, sci
+from .figures import pyplot, save
+from .tracking import MAX_RMS_ERROR_M, PAPER_REDUCTION, tune_fairly
 
 SKIP_S = 0.5
 """Start-up transient left out of the statistics, s."""
@@ -100,24 +115,141 @@ def _trial(sim: Simulator, ctl: Controller, plan) -> dict[str, object]:
     return out
 
 
-def run(quick: bool, figures_dir: pathlib.Path) -> dict:
-    """Run the experiment; figures go to ``figures_dir``. ``quick`` shortens trials."""
+@dataclass(frozen=True)
+class Settings:
+    """Trial lengths and the tuning budget of the second half."""
+
+    durations_s: dict[str, float]
+    first_half_s: float | None
+    """Cap on the first half's trial length (None: the paths' default lengths)."""
+    budget: int
+    """Simulated trials per controller, per plant, per path (one seed)."""
+    population: int
+    extra_variants: int
+    """How many first-half variants with the strongest rho are tuned as well."""
+
+
+def settings(quick: bool) -> Settings:
+    """Full: 10 s trials, 192 trials per controller (under ~8 min on 2 cores).
+    Quick: a pipeline check (3 s trials, 8 trials)."""
+    if quick:
+        return Settings({"line": 3.0, "circle": 3.0}, 6.0, 8, 8, 1)
+    return Settings({k: DEFAULT_DURATION_S[k] for k in PATHS}, None, 192, 16, 2)
+
+
+PATHS = ("line", "circle")
+FIXED_CASES = (("direct", 1.0), ("direct", 0.01), ("two_mass", 1.0), ("two_mass", 0.01))
+"""(variant name, arm damping scale) always tuned in the second half."""
+
+
+def _label(name: str, scale: float) -> str:
+    return f"{name}, arm damping x{scale:g}"
+
+
+def strongest_cases(rows: list[dict[str, object]], n: int,
+                    exclude: tuple[tuple[str, float], ...] = FIXED_CASES
+                    ) -> list[tuple[str, float]]:  # fmt: skip
+    """The ``n`` (variant, damping) pairs of the first half with the highest rho on
+    either path, leaving out ``exclude`` and the Table 2 reference rows."""
+    best: dict[tuple[str, float], float] = {}
+    for r in rows:
+        key = (str(r["plant"]), float(r["damping_scale"]))
+        rho = float(r["rho"])
+        if key in exclude or "Table 2" in key[0] or not np.isfinite(rho):
+            continue
+        best[key] = max(best.get(key, -math.inf), rho)
+    return sorted(best, key=lambda k: -best[k])[:n]
+
+
+def plant_verdicts(results: list[dict[str, object]],
+                   threshold: float = CORRELATION_HOLDS) -> list[str]:  # fmt: skip
+    """Sentences, one per plant, then one naming the plants where both conditions
+    hold on some path, or saying plainly that none does.
+
+    Each result: {"plant": label, "path": str, "rho": float, "reduction": % or None
+    (VG's mean-S reduction against PID after equal-budget tuning)}."""
+    by_plant: dict[str, list[dict[str, object]]] = {}
+    for r in results:
+        by_plant.setdefault(str(r["plant"]), []).append(r)
+    out, both = [], []
+    for plant, rs in by_plant.items():
+        parts = []
+        for r in rs:
+            rho, red = float(r["rho"]), r["reduction"]
+            i = bool(np.isfinite(rho) and rho > threshold)
+            ii = red is not None and float(red) > 0
+            if i and ii:
+                both.append(f"{plant} on the {r['path']}")
+            red_text = (
+                "no qualifying tuned run"
+                if red is None
+                else (f"VG {'reduced' if ii else 'raised'} mean S by {abs(float(red)):.1f}%")
+            )
+            parts.append(f"on the {r['path']} (i) rho = {rho:.2f}, "
+                         f"{'above' if i else 'not above'} {threshold:g}, and (ii) after "
+                         f"tuning {red_text}")  # fmt: skip
+        out.append(f"{plant}: " + "; ".join(parts) + ".")
+    if both:
+        out.append("Both conditions (tip oscillation growing with |Lambda| under fixed "
+                   "gains, and VG reducing mean S after fair tuning) hold for: "
+                   + "; ".join(both) + ".")  # fmt: skip
+    else:
+        out.append("In none of the plants tried do both conditions hold (tip oscillation "
+                   "growing with |Lambda| under fixed gains, and VG reducing mean S after "
+                   "fair tuning): the paper's phenomenon did not appear.")  # fmt: skip
+    return out
+
+
+def _paper_gains_qualify(sim: Simulator, servo: ServoSettings, plan) -> dict[str, bool]:
+    """Whether the paper's gains for the path (the search's start) stay finite within
+    the RMS-error bound on this plant."""
+    kind = plan.path.kind
+    ctrls = [Controller(paper_gains(kind, c), servo) for c in ("pid", "vg")]
+    sc = batch_scores(sim, ctrls, plan, sample_stride(plan.dt))
+    return {c: bool(s[3] == 1.0 and np.isfinite(s[0]) and s[1] <= MAX_RMS_ERROR_M)
+            for c, s in zip(("pid", "vg"), sc, strict=True)}  # fmt: skip
+
+
+def _tuned_case(v: Variant, scale: float, path_kind: str, cfg: Settings, seed: int
+                ) -> dict[str, object]:  # fmt: skip
+    sim = Simulator(dynamics=ArmDynamics(damping_scale=scale), plant=v.plant)
+    servo = ServoSettings(error_source=v.error_source)
+    dur = cfg.durations_s[path_kind]
+    res = tune_fairly(path_kind, dur, cfg.budget, (seed,), population=cfg.population,
+                      simulator=sim, servo=servo)  # fmt: skip
+    best = {c: res[c][0] for c in ("pid", "vg")}
+    s_pid, s_vg = best["pid"].mean_S, best["vg"].mean_S
+    red = reduction_percent(s_pid, s_vg) if s_pid and s_vg is not None else None
+    plan = plan_trial(sim.geometry, default_path(path_kind), 1000.0, dur)
+    rho_tuned = float("nan")
+    if s_pid is not None:  # rho again, under the tuned fixed PID
+        tuned_pid = Controller(PIDGains(**best["pid"].gains), servo)
+        rho_tuned = float(_trial(Simulator(dynamics=sim.dynamics, plant=v.plant),
+                                 tuned_pid, plan)["rho"])  # fmt: skip
+    return {"best": best, "reduction": red, "rho_tuned_pid": rho_tuned,
+            "paper_qualifies": _paper_gains_qualify(sim, servo, plan)}  # fmt: skip
+
+
+def run(quick: bool, figures_dir: pathlib.Path, *, seed: int = 0) -> Section:
+    """Run the experiment; figures go to ``figures_dir``. ``quick`` shortens trials and
+    tuning; ``seed`` seeds the tuner (the plants' own noise keeps its default seed)."""
     figures_dir = pathlib.Path(figures_dir)
-    figures_dir.mkdir(parents=True, exist_ok=True)
+    cfg = settings(quick)
     rows: list[dict[str, object]] = []
     series: dict[tuple[str, str, float], dict[str, object]] = {}
     dampings = (1.0, 0.01)
-    for path_kind in ("line", "circle"):
+    variants = {v.name: v for v in _variants()}
+    for path_kind in PATHS:
         path = default_path(path_kind)
         duration = DEFAULT_DURATION_S.get(path_kind, 10.0)
-        if quick:
-            duration = min(duration, 6.0)
+        if cfg.first_half_s is not None:
+            duration = min(duration, cfg.first_half_s)
         plan = plan_trial(Simulator().geometry, path, 1000.0, duration)
         table2 = paper_gains(path_kind, "pid")
         tenth = PIDGains(kp=table2.kp / 10, ki=table2.ki / 10, kd=table2.kd / 10)
         for scale in dampings:
             dyn = ArmDynamics(damping_scale=scale)
-            runs = [(v, tenth) for v in _variants()]
+            runs = [(v, tenth) for v in variants.values()]
             runs.insert(0, (Variant("direct, Table 2 gains", DirectDrive()), table2))
             for v, gains in runs:
                 ctl = Controller(gains, ServoSettings(error_source=v.error_source))
@@ -126,23 +258,41 @@ def run(quick: bool, figures_dir: pathlib.Path) -> dict:
                 rows.append({"path": path_kind, "damping_scale": scale, "plant": v.name,
                              "kp": gains.kp, "status": r["status"], "rho": r["rho"],
                              "ratio": r["ratio"], "mean_S": r["mean_S"]})  # fmt: skip
+    cases = list(FIXED_CASES) + strongest_cases(rows, cfg.extra_variants)
+    rho_of = {(r["plant"], r["damping_scale"], r["path"]): r["rho"] for r in rows}
+    tuned: list[dict[str, object]] = []
+    for name, scale in cases:
+        for path_kind in PATHS:
+            t = _tuned_case(variants[name], scale, path_kind, cfg, seed)
+            t.update(plant=_label(name, scale), name=name, scale=scale, path=path_kind,
+                     rho=float(rho_of[(name, scale, path_kind)]))  # fmt: skip
+            tuned.append(t)
     figures = _figures(series, figures_dir)
-    return {
-        "title": "Does tip oscillation grow with |Lambda|? Fixed-gain PID on every plant",
-        "markdown": _markdown(rows, quick),
-        "claims": _claims(rows),
-        "figures": [str(f) for f in figures],
-    }
+    conclusions = plant_verdicts(tuned)
+    conclusions += _range_notes(tuned, rows)
+    return Section(
+        title="Does tip oscillation grow with |Lambda|, and does tuned VG win? Per plant",
+        markdown=_markdown(rows, quick, cfg) + _tuned_markdown(tuned, cfg, seed),
+        claims=_claims(tuned, cfg, seed),
+        figures=figures,
+        conclusions=conclusions,
+        data={"first_half": rows, "cases": [list(c) for c in cases],
+              "tuned": [{k: t[k] for k in ("plant", "path", "rho", "reduction",
+                                            "rho_tuned_pid")} for t in tuned]},
+    )  # fmt: skip
 
 
-def _markdown(rows: list[dict[str, object]], quick: bool) -> str:
+def _markdown(rows: list[dict[str, object]], quick: bool, cfg: Settings) -> str:
     lines = [
+        "### (a) Fixed gains: does S follow |Lambda|?",
+        "",
         "Fixed-gain PID on the paper's line and circle for each actuator model; S(k) "
         "sampled every 10 ms (m = 5), the first 0.5 s left out. rho = Spearman rank "
         "correlation of S(k) with |Lambda|(k); ratio = mean S in the top third of "
         "|Lambda| over mean S in the bottom third. Gains: a tenth of Table 2's PID for "
         "every plant (Table 2's own gains make the two-mass loop unstable), plus Table 2 "
-        "on the direct drive." + (" Quick run: trials cut to 6 s." if quick else ""),
+        "on the direct drive."
+        + (f" Quick run: trials cut to {cfg.first_half_s:g} s." if quick else ""),
         "",
         "| path | arm damping | plant | kp V/m | status | rho | ratio | mean S (m^2) |",
         "|---|---|---|---|---|---|---|---|",
@@ -159,31 +309,103 @@ def _markdown(rows: list[dict[str, object]], quick: bool) -> str:
         "which can change S. On the circle |Lambda| spans only about 20-24, so its rho "
         "says little about sensitivity as such. Tip noise acts only through the task "
         "error source (the encoder servo never reads the tip).",
+        "",
     ]
     return "\n".join(lines)
 
 
-def _claims(rows: list[dict[str, object]]) -> list[dict[str, object]]:
-    claims = []
-    for r in rows:
-        rho = r["rho"]
-        holds = bool(np.isfinite(rho) and rho > CORRELATION_HOLDS)
-        claims.append({
-            "claim": f"S grows with |Lambda| under fixed-gain PID ({r['path']}, "
-                     f"arm damping x{r['damping_scale']:g}, {r['plant']})",
-            "holds": holds,
-            "evidence": f"rho = {rho:.2f}, top/bottom-third S ratio = {r['ratio']:.2f}, "
-                        f"status {r['status']}",
-        })  # fmt: skip
-    return claims
+def _tuned_markdown(tuned: list[dict[str, object]], cfg: Settings, seed: int) -> str:
+    lines = [
+        "### (b) Each controller tuned on each plant, equal budget",
+        "",
+        f"Plants: the direct and two-mass drives at both arm dampings, and the "
+        f"{cfg.extra_variants} first-half variant(s) with the highest rho on either path "
+        "(chosen by the code from table (a)). Each: PID and VG tuned by "
+        f"`tracking.tune_fairly` ({cfg.budget} trials per controller, population "
+        f"{cfg.population}, seed {seed}, range the paper's gains x 10^+-{SPAN_DECADES:g} "
+        f"for both, RMS error <= {MAX_RMS_ERROR_M * 1000:g} mm, trials of "
+        + ", ".join(f"{k} {v:g} s" for k, v in cfg.durations_s.items())
+        + "); the same servo error source as in (a). S is measured on the true tip. rho "
+        "is (a)'s, under a tenth of Table 2's PID; 'rho, tuned PID' repeats it under the "
+        "tuned PID gains. 'paper gains qualify' says whether the search's start (the "
+        "paper's gains) is stable within the error bound on that plant.",
+        "",
+    ]
+    rows = []
+    for t in tuned:
+        b = t["best"]
+        cells = []
+        for c in ("pid", "vg"):
+            r = b[c]
+            g = ", ".join(f"{k} {v:.3g}" + (" (edge)" if k in r.at_bounds else "")
+                          for k, v in r.gains.items())  # fmt: skip
+            cells.append("no qualifying run" if r.mean_S is None else g)
+            cells.append(sci(r.mean_S))
+        pq = t["paper_qualifies"]
+        rows.append(
+            [
+                t["plant"],
+                t["path"],
+                f"{t['rho']:.2f}",
+                num(t["rho_tuned_pid"], 2),
+                *cells,
+                pct(t["reduction"]),
+                f"PID {'yes' if pq['pid'] else 'no'}, VG {'yes' if pq['vg'] else 'no'}",
+            ]
+        )
+    lines.append(md_table(["plant", "path", "rho (a)", "rho, tuned PID", "PID gains",
+                           "mean S PID (m²)", "VG gains", "mean S VG (m²)", "VG vs PID",
+                           "paper gains qualify"], rows))  # fmt: skip
+    return "\n".join(lines)
 
 
-def _figures(series: dict, figures_dir: pathlib.Path) -> list[pathlib.Path]:
-    import matplotlib
+def _range_notes(tuned: list[dict[str, object]], rows: list[dict[str, object]]) -> list[str]:
+    """Whether the range rule (paper x 10^+-span) held stable gains where the paper's
+    own gains do not qualify."""
+    notes = []
+    tenth_ok = {(r["plant"], r["damping_scale"], r["path"]): r["status"] == "completed"
+                and np.isfinite(float(r["mean_S"])) for r in rows}  # fmt: skip
+    for t in tuned:
+        bad = [c.upper() for c, ok in t["paper_qualifies"].items() if not ok]
+        if not bad:
+            continue
+        found = [c.upper() for c in ("pid", "vg") if t["best"][c].mean_S is not None]
+        ok10 = tenth_ok.get((t["name"], t["scale"], t["path"]), False)
+        notes.append(
+            f"{t['plant']}, {t['path']}: the paper's {' and '.join(bad)} gains do not qualify "
+            f"(unstable or RMS error > {MAX_RMS_ERROR_M * 1000:g} mm); the search range "
+            f"(paper's gains x 10^+-{SPAN_DECADES:g}) contains gains a tenth of the paper's "
+            "(-1 decade); a tenth of Table 2's PID "
+            + ("completed stably in (a)" if ok10 else "did not complete in (a)")
+            + "; the tuner found a qualifying gain set for "
+            + (" and ".join(found) if found else "neither controller")
+            + ". The range was used unchanged, the same rule for both controllers."
+        )
+    return notes
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+def _claims(tuned: list[dict[str, object]], cfg: Settings, seed: int) -> list[Claim]:
+    out = []
+    for t in tuned:
+        rho, red = float(t["rho"]), t["reduction"]
+        i = bool(np.isfinite(rho) and rho > CORRELATION_HOLDS)
+        ii = red is not None and float(red) > 0
+        out.append(
+            claim(
+                f"fixed-gain oscillation grows with |Λ| and tuned VG cuts mean S "
+                f"({t['plant']}, {t['path']})",
+                f"yes (Sec. 3.3); VG cuts S by {PAPER_REDUCTION[t['path']]}%",
+                f"ρ = {rho:.2f}; VG vs PID {pct(red)}",
+                f"(i) ρ > {CORRELATION_HOLDS:g}: {'yes' if i else 'no'}; (ii) VG lower S: "
+                f"{'yes' if ii else 'no'}",
+                f"ρ under a tenth of Table 2's PID; tuning {cfg.budget} trials each, seed {seed}",
+            )
+        )
+    return out
+
+
+def _figures(series: dict, figures_dir: pathlib.Path) -> list[str]:
+    plt = pyplot()
     paths = []
     for path_kind in ("line", "circle"):
         fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
@@ -202,15 +424,12 @@ def _figures(series: dict, figures_dir: pathlib.Path) -> list[pathlib.Path]:
             ax_l.set_xlabel("t, s")
             ax_s.legend(fontsize=7)
         fig.tight_layout()
-        out = figures_dir / f"actuators_{path_kind}.png"
-        fig.savefig(out, dpi=110)
-        plt.close(fig)
-        paths.append(out)
+        paths.append(save(fig, figures_dir, f"actuators_{path_kind}.png"))
     return paths
 
 
 if __name__ == "__main__":  # pragma: no cover - manual use
     import sys
 
-    res = run(quick="--quick" in sys.argv, figures_dir=pathlib.Path("figures"))
+    res = run("--quick" in sys.argv, pathlib.Path("figures"))
     print(res["markdown"])

@@ -71,15 +71,19 @@ Tuner = Callable[..., TuneResult]
 
 def tune_fairly(path: str, duration_s: float, budget: int, seeds: tuple[int, ...], *,
                 max_rms_error_m: float = MAX_RMS_ERROR_M, population: int = 16,
-                tuner: Tuner = tune) -> dict[str, list[TuneResult]]:  # fmt: skip
+                span_decades: float = SPAN_DECADES, tuner: Tuner = tune,
+                **tune_kwargs: object) -> dict[str, list[TuneResult]]:  # fmt: skip
     """PID and VG tuned on ``path`` with the same budget, seeds, search, bounds rule and
-    error bound; raises StudyError if either used a different number of trials."""
+    error bound; raises StudyError if either used a different number of trials.
+
+    ``tune_kwargs`` (e.g. ``simulator=`` for another plant, ``servo=``) go unchanged to
+    both controllers' tuning runs."""
     out: dict[str, list[TuneResult]] = {"pid": [], "vg": []}
     for seed in seeds:
         for c in ("pid", "vg"):
             out[c].append(tuner(path, c, budget, duration_s=duration_s, seed=seed,
                                 max_rms_error_m=max_rms_error_m, population=population,
-                                span_decades=SPAN_DECADES))  # fmt: skip
+                                span_decades=span_decades, **tune_kwargs))  # fmt: skip
         used = {c: out[c][-1].evaluations for c in out}
         if used["pid"] != used["vg"] or used["pid"] != budget:
             raise StudyError(f"unequal tuning budgets on the {path} (seed {seed}): {used}, "
