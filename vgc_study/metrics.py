@@ -13,10 +13,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["StepMetrics", "step_metrics", "rank_correlation", "SETTLING_BAND"]
+__all__ = [
+    "StepMetrics",
+    "step_metrics",
+    "rank_correlation",
+    "high_frequency_rms",
+    "SETTLING_BAND",
+    "CHATTER_CUTOFF_HZ",
+]
 
 SETTLING_BAND = 0.05
 """Settling band, a fraction of the commanded move (5%: 0.5 mm of a 10 mm move)."""
+CHATTER_CUTOFF_HZ = 50.0
+"""Lower edge of 'chatter', Hz: the Nyquist frequency of S's 10 ms sampling. What lies
+above it S cannot resolve (it aliases into S by the chance of its phase, and a tone at
+a multiple of 100 Hz vanishes from it entirely)."""
 
 
 @dataclass(frozen=True)
@@ -92,3 +103,25 @@ def rank_correlation(a: object, b: object) -> float:
     if sx == 0 or sy == 0:
         return math.nan
     return float(np.mean((rx - rx.mean()) * (ry - ry.mean())) / (sx * sy))
+
+
+def high_frequency_rms(error: object, rate_hz: float, cutoff_hz: float = CHATTER_CUTOFF_HZ,
+                       skip_s: float = 0.5) -> float:  # fmt: skip
+    """RMS (m) of the 3-D tracking error's part above ``cutoff_hz``: chatter that S,
+    sampled every 10 ms, hardly sees.
+
+    ``error`` is (N, 3) at ``rate_hz`` (every control step). The first ``skip_s`` are
+    left out (start-up); the straight line between the first and last sample is
+    removed so that the FFT's periodic extension has no jump (a jump would leak into
+    every high bin); then every bin below ``cutoff_hz`` is zeroed (an ideal high-pass)
+    and the RMS over time of the Euclidean norm of what remains is returned."""
+    e = np.asarray(error, float).reshape(-1, 3)[int(round(skip_s * rate_hz)) :]
+    n = e.shape[0]
+    if n < 8 or not np.all(np.isfinite(e)):
+        return math.nan
+    ramp = np.linspace(0.0, 1.0, n)[:, None]
+    e = e - (e[0] + ramp * (e[-1] - e[0]))
+    spec = np.fft.rfft(e, axis=0)
+    spec[np.fft.rfftfreq(n, 1.0 / rate_hz) < cutoff_hz] = 0.0
+    high = np.fft.irfft(spec, n=n, axis=0)
+    return float(np.sqrt(np.mean(np.sum(high * high, axis=1))))

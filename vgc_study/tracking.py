@@ -5,7 +5,10 @@
     the path by the same search, the same evaluation budget, the same seeds and the same
     bounds rule (``vgc_core.tuning``: the paper's gains x 10^+-1.5) and the same
     tracking-error bound; (c) the gains tuned on one path run on the others; (d) the
-    mean S an EM tip tracker would report (its noise added to the measured tip).
+    mean S an EM tip tracker would report (its noise added to the measured tip), and a
+    task-space servo that closes its loop on such a noisy tip (S on the true tip);
+    (b) also reports chatter above 50 Hz that S's 10 ms sampling misses, and (e)
+    re-tunes with a wider range the paths whose best gains hit the range's edge.
 
 The paper's reductions are of mean S of VG relative to PID on each path.
 """
@@ -19,7 +22,16 @@ from pathlib import Path
 
 import numpy as np
 
-from vgc_core import Controller, DirectDrive, PIDGains, Simulator, VGGains, plan_trial
+from vgc_core import (
+    Controller,
+    DirectDrive,
+    PIDGains,
+    ServoSettings,
+    Simulator,
+    VGGains,
+    fluctuation_index,
+    plan_trial,
+)
 from vgc_core.backends.simulator import batch_scores
 from vgc_core.defaults import DEFAULT_DURATION_S, paper_gains
 from vgc_core.fluctuation import SAMPLE_PERIOD_S, sample_stride
@@ -28,9 +40,19 @@ from vgc_core.recording.compare import comparison_figure, series_from_columns
 from vgc_core.tuning import SPAN_DECADES, TuneResult, tune
 
 from .contract import Section, claim, md_table, num, pct, reduction_percent, sci
+from .metrics import CHATTER_CUTOFF_HZ, high_frequency_rms
 from .simulate import TrialRun, compare_runs, run_series
 
-__all__ = ["run", "Settings", "settings", "tune_fairly", "measured_mean_S", "StudyError"]
+__all__ = [
+    "run",
+    "Settings",
+    "settings",
+    "tune_fairly",
+    "measured_mean_S",
+    "task_space_run",
+    "chatter",
+    "StudyError",
+]
 
 PATHS = ("line", "circle", "spiral")
 PAPER_REDUCTION = {"line": 57.6, "circle": 62.1, "spiral": 76.4}
@@ -43,6 +65,12 @@ bound for both controllers and all paths; the paper states none."""
 NOISE_LEVELS_M = (1e-4, 5e-4)
 """Per-axis standard deviation of white tip-sensor noise, m (0.1 and 0.5 mm, the range
 of an EM tracker's jitter such as the paper's trakSTAR; not fitted to anything)."""
+TASK_NOISE_LEVELS_M = (0.0, *NOISE_LEVELS_M)
+"""Tip-sensor noise of the task-space servo in (d): none (the reference), then the
+two levels above."""
+WIDE_SPAN_DECADES = 2.5
+"""Search range (paper's gains x 10^+-this) of the re-tuning where (b)'s best gains
+ended at the edge of the usual range; full run only."""
 
 
 class StudyError(RuntimeError):
@@ -114,6 +142,22 @@ def measured_mean_S(run: TrialRun, sigma_m: float, rng: np.random.Generator) -> 
 
 def _gains_text(gains: dict[str, float]) -> str:
     return ", ".join(f"{k} {v:.4g}" for k, v in gains.items())
+
+
+def _mm(value: float | None) -> str:
+    return "n/a" if value is None else f"{value * 1000:.3f}"
+
+
+def _ok_S(result) -> float | None:
+    """Mean S of a trial that completed, else None (no comparison)."""
+    return result.mean_S if result.status == "completed" else None
+
+
+def _edge_gains(r: TuneResult) -> str:
+    if r.mean_S is None:
+        return "no qualifying run"
+    return ", ".join(f"{k} {v:.4g}" + (" (edge)" if k in r.at_bounds else "")
+                     for k, v in r.gains.items())  # fmt: skip
 
 
 def _ratio_text(ours: dict[str, float], paper: dict[str, float]) -> str:
@@ -211,8 +255,114 @@ def run(quick: bool, figures_dir: Path, *, seed: int = 0) -> Section:
         for sigma in NOISE_LEVELS_M:
             noise.setdefault((which, kind, sigma), {})[c] = measured_mean_S(r, sigma, rng)
     floor = {sigma: _noise_floor(sigma, rng) for sigma in NOISE_LEVELS_M}
+    extra: dict[str, dict] = {"chatter": {}, "task": {}, "wide": {}}
+    for kind in PATHS:  # (b) chatter of every tuned result and of the paper's gains
+        dur = cfg.durations_s[kind]
+        for c in ("pid", "vg"):
+            extra["chatter"][("table2", kind, c)] = chatter(runs[("table2", kind, c)])
+            for r in tuned[kind][c]:
+                if r.mean_S is not None:
+                    tr = run_series(_controller(c, r.gains), default_path(kind), dur)
+                    extra["chatter"][(kind, c, r.seed)] = chatter(tr)
+    for kind in PATHS:  # (d) the task-space servo on a noisy tip sensor
+        dur = cfg.durations_s[kind]
+        sets = {"paper gains": {c: paper_gains(kind, c) for c in ("pid", "vg")}}
+        if best[kind]["pid"] is not None and best[kind]["vg"] is not None:
+            sets["tuned in (b)"] = {c: _controller(c, best[kind][c].gains).gains
+                                    for c in ("pid", "vg")}  # fmt: skip
+        for which, gains in sets.items():
+            for sigma in TASK_NOISE_LEVELS_M:
+                extra["task"][(kind, which, sigma)] = {
+                    c: task_space_run(gains[c], kind, sigma, dur, seed).result
+                    for c in ("pid", "vg")}  # fmt: skip
+    if not quick:  # (e) wider range where (b)'s best gains sit at the edge
+        for kind in PATHS:
+            if any(best[kind][c] is not None and best[kind][c].at_bounds for c in ("pid", "vg")):
+                extra["wide"][kind] = tune_fairly(kind, cfg.durations_s[kind], cfg.budget,
+                                                  (cfg.seeds[0],), population=cfg.population,
+                                                  span_decades=WIDE_SPAN_DECADES)  # fmt: skip
     return _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, floor,
-                    figures)  # fmt: skip
+                    figures, extra, quick)  # fmt: skip
+
+
+def task_space_run(gains: PIDGains | VGGains, kind: str, sigma_m: float, duration_s: float,
+                   seed: int = 0) -> TrialRun:  # fmt: skip
+    """One trial of the task-space servo (``error_source="task"``: the error is the tip
+    error mapped to the rods, Eq. 4) on the direct drive whose tip sensor has white
+    noise of ``sigma_m`` per axis. The noise acts in the loop; the recorded tip, and so
+    the run's mean S, is the true one."""
+    sim = Simulator(plant=DirectDrive(tip_noise_m=sigma_m, seed=seed))
+    ctl = Controller(gains, ServoSettings(error_source="task"))
+    return run_series(ctl, default_path(kind), duration_s, simulator=sim)
+
+
+def chatter(run: TrialRun) -> dict[str, float]:
+    """What S at 10 ms hardly sees: the RMS of the tracking error above
+    ``CHATTER_CUTOFF_HZ`` (m) and mean S computed from every 1 kHz step (m²); NaN for
+    a run that did not complete."""
+    if run.result.status != "completed":
+        return {"hf_rms": math.nan, "S_1khz": math.nan}
+    err = run.columns["x_actual"] - run.columns["x_desired"]
+    return {"hf_rms": high_frequency_rms(err, run.plan.rate_hz),
+            "S_1khz": float(np.nanmean(fluctuation_index(err)))}  # fmt: skip
+
+
+def _chatter_conclusions(best, chat) -> list[str]:
+    """Does the tuned winner (lower mean S at 10 ms) chatter more than the loser, and do
+    tuned gains chatter more than the paper's?"""
+    out = []
+    more = []
+    for kind in PATHS:
+        bp, bv = best[kind]["pid"], best[kind]["vg"]
+        if bp is None or bv is None:
+            continue
+        hf = {c: chat.get((kind, c, b.seed), {}).get("hf_rms", math.nan)
+              for c, b in (("pid", bp), ("vg", bv))}  # fmt: skip
+        if not all(math.isfinite(v) for v in hf.values()):
+            continue
+        win, lose = ("pid", "vg") if bp.mean_S <= bv.mean_S else ("vg", "pid")
+        paper = chat[("table2", kind, win)]["hf_rms"]
+        ratio = hf[win] / hf[lose] if hf[lose] > 0 else math.inf
+        if hf[win] > hf[lose]:
+            more.append(kind)
+        out.append(
+            f"Chatter above {CHATTER_CUTOFF_HZ:g} Hz on the {kind}: the tuned winner by mean S "
+            f"({win.upper()}) has {hf[win] * 1e6:.3g} µm RMS against {hf[lose] * 1e6:.3g} µm "
+            f"for tuned {lose.upper()} ({ratio:.3g}×), and {hf[win] / paper:.3g}× what "
+            f"{win.upper()} has with the paper's gains ({paper * 1e6:.3g} µm)."
+        )
+    if more:
+        out.append("Tuned winners chatter more than the tuned losers on: " + ", ".join(more)
+                   + "; mean S at 10 ms does not count that motion, so part of the winners' "
+                   "lower S may be chatter that S cannot see.")  # fmt: skip
+    elif out:
+        out.append("On no path does the tuned winner chatter more than the loser.")
+    return out
+
+
+def _task_conclusions(task) -> list[str]:
+    """One sentence per gain set and noise level for the task-space servo: VG against
+    PID on the true tip, per path, beside the noise-free task servo."""
+    out = []
+    groups = sorted({(which, sigma) for (_, which, sigma) in task if sigma > 0.0},
+                    key=lambda g: (g[0] != "paper gains", g[1]))  # fmt: skip
+    for which, sigma in groups:
+        parts, unstable = [], []
+        for (kind, w, sg), v in task.items():
+            if (w, sg) != (which, sigma):
+                continue
+            unstable += [f"{c.upper()} on the {kind}" for c in ("pid", "vg")
+                         if v[c].status != "completed"]  # fmt: skip
+            clean = task.get((kind, which, 0.0))
+            clean_red = _red(_ok_S(clean["pid"]), _ok_S(clean["vg"])) if clean else None
+            parts.append(f"{kind} {pct(_red(_ok_S(v['pid']), _ok_S(v['vg'])))} (noise-free "
+                         f"{pct(clean_red)})")  # fmt: skip
+        out.append(f"Task-space servo on a tip sensor with {sigma * 1000:g} mm noise, {which}: "
+                   "VG's mean-S reduction against PID on the true tip was "
+                   + ", ".join(parts)
+                   + ("; did not complete (unstable): " + ", ".join(unstable) if unstable
+                      else "; every trial completed") + ".")  # fmt: skip
+    return out
 
 
 def _noise_floor(sigma: float, rng: np.random.Generator) -> float:
@@ -224,7 +374,8 @@ def _noise_floor(sigma: float, rng: np.random.Generator) -> float:
 
 
 def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, floor,
-             figures) -> Section:  # fmt: skip
+             figures, extra, quick) -> Section:  # fmt: skip
+    chat = extra["chatter"]
     seeds_text = ", ".join(str(s) for s in cfg.seeds)
     md = [
         "**Gains on our plant.** The paper's gains are used as printed (kp in V/m, ki in "
@@ -284,10 +435,30 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
                 g = ", ".join(f"{k} {v:.4g}" + (" (edge)" if k in r.at_bounds else "")
                               for k, v in r.gains.items())  # fmt: skip
                 rms = "n/a" if r.rms_error_m is None else f"{r.rms_error_m * 1000:.3f}"
+                ch = chat.get((kind, c, r.seed), {})
+                hf = ch.get("hf_rms", math.nan)
                 rows.append([kind, c.upper(), str(r.seed), g, sci(r.mean_S), rms,
+                             num(hf * 1e6, 3), sci(ch.get("S_1khz")),
                              f"{r.evaluations}/{r.budget}", sci(r.start_mean_S)])  # fmt: skip
     md.append(md_table(["path", "controller", "seed", "best gains", "mean S (m²)",
-                        "RMS error (mm)", "trials", "mean S at paper gains"], rows))  # fmt: skip
+                        "RMS error (mm)", f"chatter > {CHATTER_CUTOFF_HZ:g} Hz, RMS (µm)",
+                        "mean S at 1 kHz (m²)", "trials", "mean S at paper gains"],
+                       rows))  # fmt: skip
+    md.append(
+        f"\n**Chatter.** S samples the error every 10 ms, so it cannot resolve what lies "
+        f"above {CHATTER_CUTOFF_HZ:g} Hz (its Nyquist frequency): such motion aliases into S "
+        "by the chance of its phase, and a tone at a multiple of 100 Hz vanishes from it. "
+        "The chatter column is the RMS of the 3-D tracking error (1 kHz, every step, the "
+        f"first 0.5 s left out) after an ideal FFT high-pass at {CHATTER_CUTOFF_HZ:g} Hz "
+        "(`vgc_study.metrics.high_frequency_rms`): a distance a user can compare with the "
+        "RMS error; mean S at 1 kHz is S with the paper's m = 5 over every control step "
+        "(a 5 ms window). Neither is what the tuner minimises (mean S at 10 ms, as the "
+        "paper); they are measured afterwards on a re-run of each tuned gain set. With "
+        "the paper's gains: "
+        + "; ".join(f"{k} PID {num(chat[('table2', k, 'pid')]['hf_rms'] * 1e6, 3)} µm, VG "
+                    f"{num(chat[('table2', k, 'vg')]['hf_rms'] * 1e6, 3)} µm" for k in PATHS)
+        + ".\n"
+    )  # fmt: skip
     summary = []
     for kind in PATHS:
         spread = {}
@@ -358,17 +529,76 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
         nrows.append([f"{kind}, {'paper gains' if which == 'table2' else 'tuned'}",
                       f"{sigma * 1000:g} mm", sci(v.get("pid")), sci(v.get("vg")),
                       pct(_red(v.get("pid"), v.get("vg")))])  # fmt: skip
-    nrows.append(
-        [
-            "feedback from a noisy tip sensor (task-space servo)",
-            "-",
-            "TODO",
-            "TODO",
-            "TODO: waits for the simulator's sensor-noise option (branch `plants`)",
-        ]
-    )
     md.append(md_table(["trial", "σ", "measured mean S PID", "measured mean S VG",
                         "VG vs PID"], nrows))  # fmt: skip
+    md.append(
+        "\n**Feedback from a noisy tip sensor (task-space servo).** The same controllers "
+        'with `ServoSettings(error_source="task")`: the servo\'s error is the measured '
+        "tip error mapped to the rods (dl = J_lψ J_xψ⁺ (x_desired − x_measured)), and the "
+        "direct drive's `tip_noise_m` adds white noise of σ per axis to the tip it "
+        "measures, every 1 ms step (a sensor as fast as the loop, without the latency of a "
+        "real tracker). 'tuned in (b)' are the gains tuned for the encoder servo, not "
+        "re-tuned for this one. Mean S and RMS error are of the TRUE tip. 'completed' = the trial "
+        "ran to its end (a diverging one is aborted by the loop's error limit).\n\n"
+    )
+    trows = []
+    for (kind, which, sigma), v in extra["task"].items():
+        p_, g_ = v["pid"], v["vg"]
+        trows.append([f"{kind}, {which}", f"{sigma * 1000:g} mm",
+                      f"{p_.status} / {g_.status}", sci(p_.mean_S), sci(g_.mean_S),
+                      _mm(p_.rms_error_m) + " / " + _mm(g_.rms_error_m),
+                      pct(_red(_ok_S(p_), _ok_S(g_)))])  # fmt: skip
+    md.append(md_table(["trial (task-space servo)", "σ", "status PID / VG",
+                        "mean S PID (m², true tip)", "mean S VG (m², true tip)",
+                        "RMS error PID / VG (mm)", "VG vs PID"], trows))  # fmt: skip
+    md.append("\n### (e) Wider search range where (b) hit its edge\n\n")
+    wide = extra["wide"]
+    if quick:
+        md.append("Skipped in the quick run (the full run re-tunes each path whose best "
+                  f"gains in (b) sit at the edge of the range with ±{WIDE_SPAN_DECADES:g} "
+                  "decades).\n")  # fmt: skip
+    elif not wide:
+        md.append("No best gain of (b) sits at the edge of its range; nothing re-tuned.\n")
+    else:
+        md.append(
+            f"Each path whose best gains in (b) sit at the edge was tuned again for BOTH "
+            f"controllers with the paper's gains × 10^±{WIDE_SPAN_DECADES:g}, the same budget "
+            f"({cfg.budget} trials), search, error bound and seed {cfg.seeds[0]}; beside it "
+            f"the same seed's result at ±{SPAN_DECADES:g}.\n\n"
+        )
+        wrows = []
+        for kind, res in wide.items():
+            narrow = {c: tuned[kind][c][0] for c in ("pid", "vg")}
+            for span, rr in (
+                (SPAN_DECADES, narrow),
+                (WIDE_SPAN_DECADES, {c: res[c][0] for c in ("pid", "vg")}),
+            ):
+                red = _red(rr["pid"].mean_S, rr["vg"].mean_S)
+                wrows.append(
+                    [
+                        kind,
+                        f"±{span:g}",
+                        _edge_gains(rr["pid"]),
+                        sci(rr["pid"].mean_S),
+                        _edge_gains(rr["vg"]),
+                        sci(rr["vg"].mean_S),
+                        pct(red),
+                    ]
+                )
+        md.append(
+            md_table(
+                [
+                    "path",
+                    "range (decades)",
+                    "PID best gains",
+                    "mean S PID (m²)",
+                    "VG best gains",
+                    "mean S VG (m²)",
+                    "VG vs PID",
+                ],
+                wrows,
+            )
+        )
 
     claims = []
     for kind in PATHS:
@@ -467,6 +697,23 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
             else "below the noise-free values."
         )
     )
+    conclusions += _chatter_conclusions(best, chat)
+    conclusions += _task_conclusions(extra["task"])
+    wide_verdict = {}
+    for kind, res in extra["wide"].items():
+        narrow = _red(tuned[kind]["pid"][0].mean_S, tuned[kind]["vg"][0].mean_S)
+        wider = _red(res["pid"][0].mean_S, res["vg"][0].mean_S)
+        wide_verdict[kind] = (narrow, wider)
+        edges = [f"{c.upper()} {', '.join(res[c][0].at_bounds)}" for c in ("pid", "vg")
+                 if res[c][0].at_bounds]  # fmt: skip
+        same = narrow is not None and wider is not None and (narrow >= 0) == (wider >= 0)
+        conclusions.append(
+            f"Re-tuned on the {kind} with ±{WIDE_SPAN_DECADES:g} decades (seed "
+            f"{cfg.seeds[0]}): {_verdict(wider, kind)} (±{SPAN_DECADES:g}: {pct(narrow)}); "
+            + ("the verdict is unchanged" if same else "the verdict CHANGES")
+            + (f"; still at the edge: {'; '.join(edges)}" if edges else "")
+            + "."
+        )
     data = {"table2_reduction": {k: table2[k]["reduction"] for k in PATHS},
             "matched_reduction": {k: table2[k]["matched_reduction"] for k in PATHS},
             "tuned_reduction": tuned_red, "seed_reductions": seed_reds,
@@ -475,6 +722,10 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
             "budget": cfg.budget, "seeds": list(cfg.seeds),
             "evaluations": {k: {c: [r.evaluations for r in tuned[k][c]] for c in ("pid", "vg")}
                             for k in PATHS},
-            "noise_floor": floor, "noisy_reduction_table2": noisy}  # fmt: skip
+            "noise_floor": floor, "noisy_reduction_table2": noisy,
+            "chatter": {"/".join(map(str, k)): v for k, v in chat.items()},
+            "task_space": {f"{k}/{w}/{sg:g}": {c: r.to_dict() for c, r in v.items()}
+                           for (k, w, sg), v in extra["task"].items()},
+            "wide_span_reduction": wide_verdict}  # fmt: skip
     return Section(title="Line, circle and spiral tracking: PID vs VG", markdown="".join(md),
                    claims=claims, figures=figures, conclusions=conclusions, data=data)  # fmt: skip

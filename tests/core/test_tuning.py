@@ -97,3 +97,15 @@ def test_vgc_tune_prints_both_results_as_json():
     bad = subprocess.run([sys.executable, "-m", "vgc_cli", "tune", "--budget", "1"],
                          capture_output=True, text=True)  # fmt: skip
     assert bad.returncode == 2 and "budget" in bad.stderr
+
+
+def test_tune_uses_the_given_servo_settings_for_every_gain_set():
+    from vgc_core import DirectDrive, ServoSettings
+
+    plant = DirectDrive(tip_noise_m=1e-3)
+    enc = tune("line", "pid", 2, duration_s=5.0, plant=plant, seed=0)
+    task = tune("line", "pid", 2, duration_s=5.0, plant=plant, seed=0,
+                servo=ServoSettings(error_source="task"))  # fmt: skip
+    # the noisy tip reaches the servo only through the task error source
+    assert task.start_mean_S is not None and enc.start_mean_S is not None
+    assert task.start_mean_S > 10 * enc.start_mean_S

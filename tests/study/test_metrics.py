@@ -64,3 +64,20 @@ def test_rank_correlation():
     assert rank_correlation([1, 2, 2, 3], [1, 2, 2, 3]) == pytest.approx(1.0)  # ties
     assert math.isnan(rank_correlation([1, 2], [2, 1]))
     assert math.isnan(rank_correlation([1, 1, 1], [1, 2, 3]))
+
+
+def test_high_frequency_rms_finds_a_known_tone_that_s_misses():
+    from vgc_core import fluctuation_index
+    from vgc_study.metrics import high_frequency_rms
+
+    t = np.arange(0, 5.0, 1e-3)
+    slow = np.zeros((t.size, 3))
+    slow[:, 0] = 1e-3 * np.sin(2 * np.pi * 1.3 * t) + 2e-4 * t  # lag-like, below 50 Hz
+    slow[:, 2] = 5e-4 * np.cos(2 * np.pi * 7.0 * t)
+    tone = np.zeros_like(slow)
+    tone[:, 1] = 1e-5 * np.sin(2 * np.pi * 200.0 * t)  # 10 um of chatter at 200 Hz
+    assert high_frequency_rms(slow, 1000.0) < 2e-7
+    assert high_frequency_rms(slow + tone, 1000.0) == pytest.approx(1e-5 / np.sqrt(2), rel=0.03)
+    # S at the paper's 10 ms sampling does not see a 200 Hz tone at all; at 1 kHz it does
+    assert np.nanmean(fluctuation_index(tone[::10])) < 1e-20
+    assert np.nanmean(fluctuation_index(tone)) > 1e-11

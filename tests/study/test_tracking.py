@@ -45,3 +45,25 @@ def test_sensor_noise_changes_the_measurement_not_the_run():
     noisy = measured_mean_S(r, 5e-4, rng)
     # white noise of sigma per axis adds about sqrt(3) sigma^2 to S
     assert noisy > r.result.mean_S and noisy > 0.5 * np.sqrt(3) * 5e-4**2
+
+
+def test_the_in_loop_noise_row_runs_the_task_space_servo_on_a_noisy_tip():
+    from vgc_study.tracking import chatter, task_space_run
+
+    gains = paper_gains("line", "pid")
+    clean = task_space_run(gains, "line", 0.0, 5.0)
+    noisy = task_space_run(gains, "line", 5e-4, 5.0)
+    assert noisy.controller.settings.error_source == "task"
+    assert clean.result.status == noisy.result.status == "completed"
+    # the noise acts in the loop: the TRUE tip moves differently and S rises
+    assert not np.allclose(noisy.columns["x_actual"], clean.columns["x_actual"])
+    assert noisy.result.mean_S > clean.result.mean_S
+    # ... which it could not with the encoder servo, that never reads the tip
+    from vgc_core import DirectDrive, Simulator
+
+    enc = run_series(Controller(gains), LinePath(), 1.0,
+                     simulator=Simulator(plant=DirectDrive(tip_noise_m=5e-4)))  # fmt: skip
+    ref = run_series(Controller(gains), LinePath(), 1.0)
+    np.testing.assert_array_equal(enc.columns["x_actual"], ref.columns["x_actual"])
+    ch = chatter(noisy)
+    assert ch["hf_rms"] > chatter(clean)["hf_rms"] and ch["S_1khz"] > 0
