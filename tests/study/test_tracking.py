@@ -67,3 +67,31 @@ def test_the_in_loop_noise_row_runs_the_task_space_servo_on_a_noisy_tip():
     np.testing.assert_array_equal(enc.columns["x_actual"], ref.columns["x_actual"])
     ch = chatter(noisy)
     assert ch["hf_rms"] > chatter(clean)["hf_rms"] and ch["S_1khz"] > 0
+
+
+def test_the_wider_range_goes_to_both_controllers():
+    seen = []
+
+    def recording_tuner(path, controller, budget, **kw):
+        seen.append((controller, kw["span_decades"]))
+        return tune(path, controller, budget, **kw)
+
+    tune_fairly("line", 1.0, 2, (0,), span_decades=2.5, tuner=recording_tuner)
+    assert seen == [("pid", 2.5), ("vg", 2.5)]
+
+
+def test_the_chatter_conclusion_names_a_winner_that_chatters_more():
+    from types import SimpleNamespace as NS
+
+    from vgc_study.tracking import _chatter_conclusions
+
+    best = {k: {"pid": NS(mean_S=1.0, seed=0), "vg": NS(mean_S=2.0, seed=0)}
+            for k in ("line", "circle", "spiral")}  # fmt: skip
+    chat = {("table2", k, c): {"hf_rms": 1e-6} for k in best for c in ("pid", "vg")}
+    chat.update({(k, "pid", 0): {"hf_rms": 3e-6} for k in best})  # PID wins by S ...
+    chat.update({(k, "vg", 0): {"hf_rms": 1e-6} for k in best})
+    chat[("circle", "pid", 0)] = {"hf_rms": 0.5e-6}  # ... and chatters more except here
+    out = _chatter_conclusions(best, chat)
+    assert out[-1].startswith("Tuned winners chatter more than the tuned losers on: line, spiral;")
+    chat.update({(k, "pid", 0): {"hf_rms": 0.5e-6} for k in best})
+    assert _chatter_conclusions(best, chat)[-1].startswith("On no path")
