@@ -52,3 +52,11 @@ def test_the_strongest_variants_come_from_the_measured_rho() -> None:
                             ("y", 0.01, -0.2), ("direct, Table 2 gains", 1.0, 0.95),
                             ("z", 1.0, float("nan"))]]  # fmt: skip
     assert actuators.strongest_cases(rows, 2) == [("y", 0.01), ("x", 1.0)]
+
+
+def test_the_verdict_says_which_controller_qualified_and_the_lambda_span() -> None:
+    r = _r("A", "line", 0.9, None)
+    r.update(qualified={"pid": True, "vg": False}, lam_range=(3.9, 22.1))
+    out = actuators.plant_verdicts([r])
+    assert "only PID found gains within the error bound" in out[0]
+    assert "(|Lambda| 3.9-22.1)" in out[0] and "In none" in out[-1]

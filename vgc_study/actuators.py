@@ -53,7 +53,13 @@ from vgc_core.tuning import SPAN_DECADES
 
 from .contract import Claim, Section, claim, md_table, num, pct, reduction_percent, sci
 from .figures import pyplot, save
-from .tracking import MAX_RMS_ERROR_M, PAPER_REDUCTION, tune_fairly
+from .tracking import (
+    MAX_RMS_ERROR_M,
+    PAPER_REDUCTION,
+    WIDE_SPAN_DECADES,
+    gains_cell,
+    tune_fairly,
+)
 
 SKIP_S = 0.5
 """Start-up transient left out of the statistics, s."""
@@ -103,7 +109,9 @@ def _trial(sim: Simulator, ctl: Controller, plan) -> dict[str, object]:
     s = fluctuation_index(err[::stride])
     lam_s, t_s = lam[::stride], t[::stride]
     ok = np.isfinite(s) & (t_s >= SKIP_S)
-    out: dict[str, object] = {"status": result.status, "t": t_s, "S": s, "lam": lam_s}
+    rms = float(np.sqrt(np.mean(np.sum(err * err, axis=1)))) if err.size else float("nan")
+    out: dict[str, object] = {"status": result.status, "t": t_s, "S": s, "lam": lam_s,
+                              "rms": rms}  # fmt: skip
     if result.status != "completed" or ok.sum() < 10:
         out.update(rho=float("nan"), ratio=float("nan"), mean_S=float("nan"))
         return out
@@ -167,7 +175,9 @@ def plant_verdicts(results: list[dict[str, object]],
     hold on some path, or saying plainly that none does.
 
     Each result: {"plant": label, "path": str, "rho": float, "reduction": % or None
-    (VG's mean-S reduction against PID after equal-budget tuning)}."""
+    (VG's mean-S reduction against PID after equal-budget tuning)}, optionally
+    "qualified": {"pid": bool, "vg": bool} (which controller found a gain set within
+    the error bound) and "lam_range": (min, max) of |Lambda| over the trial."""
     by_plant: dict[str, list[dict[str, object]]] = {}
     for r in results:
         by_plant.setdefault(str(r["plant"]), []).append(r)
@@ -180,12 +190,17 @@ def plant_verdicts(results: list[dict[str, object]],
             ii = red is not None and float(red) > 0
             if i and ii:
                 both.append(f"{plant} on the {r['path']}")
-            red_text = (
-                "no qualifying tuned run"
-                if red is None
-                else (f"VG {'reduced' if ii else 'raised'} mean S by {abs(float(red)):.1f}%")
-            )
-            parts.append(f"on the {r['path']} (i) rho = {rho:.2f}, "
+            q = r.get("qualified") or {}
+            found = [c.upper() for c in ("pid", "vg") if q.get(c)]
+            if red is not None:
+                red_text = f"VG {'reduced' if ii else 'raised'} mean S by {abs(float(red)):.1f}%"
+            elif len(found) == 1:
+                red_text = f"only {found[0]} found gains within the error bound"
+            else:
+                red_text = "neither controller found gains within the error bound"
+            lam = r.get("lam_range")
+            span = f" (|Lambda| {lam[0]:.3g}-{lam[1]:.3g})" if lam else ""
+            parts.append(f"on the {r['path']}{span} (i) rho = {rho:.2f}, "
                          f"{'above' if i else 'not above'} {threshold:g}, and (ii) after "
                          f"tuning {red_text}")  # fmt: skip
         out.append(f"{plant}: " + "; ".join(parts) + ".")
@@ -200,6 +215,12 @@ def plant_verdicts(results: list[dict[str, object]],
     return out
 
 
+def _holds(t: dict[str, object], threshold: float = CORRELATION_HOLDS) -> bool:
+    """Both conditions on one plant and path: rho above the threshold, VG lower S."""
+    rho, red = float(t["rho"]), t["reduction"]
+    return bool(np.isfinite(rho) and rho > threshold and red is not None and float(red) > 0)
+
+
 def _paper_gains_qualify(sim: Simulator, servo: ServoSettings, plan) -> dict[str, bool]:
     """Whether the paper's gains for the path (the search's start) stay finite within
     the RMS-error bound on this plant."""
@@ -210,13 +231,13 @@ def _paper_gains_qualify(sim: Simulator, servo: ServoSettings, plan) -> dict[str
             for c, s in zip(("pid", "vg"), sc, strict=True)}  # fmt: skip
 
 
-def _tuned_case(v: Variant, scale: float, path_kind: str, cfg: Settings, seed: int
-                ) -> dict[str, object]:  # fmt: skip
+def _tuned_case(v: Variant, scale: float, path_kind: str, cfg: Settings, seed: int,
+                span_decades: float = SPAN_DECADES) -> dict[str, object]:  # fmt: skip
     sim = Simulator(dynamics=ArmDynamics(damping_scale=scale), plant=v.plant)
     servo = ServoSettings(error_source=v.error_source)
     dur = cfg.durations_s[path_kind]
     res = tune_fairly(path_kind, dur, cfg.budget, (seed,), population=cfg.population,
-                      simulator=sim, servo=servo)  # fmt: skip
+                      simulator=sim, servo=servo, span_decades=span_decades)  # fmt: skip
     best = {c: res[c][0] for c in ("pid", "vg")}
     s_pid, s_vg = best["pid"].mean_S, best["vg"].mean_S
     red = reduction_percent(s_pid, s_vg) if s_pid and s_vg is not None else None
@@ -227,6 +248,7 @@ def _tuned_case(v: Variant, scale: float, path_kind: str, cfg: Settings, seed: i
         rho_tuned = float(_trial(Simulator(dynamics=sim.dynamics, plant=v.plant),
                                  tuned_pid, plan)["rho"])  # fmt: skip
     return {"best": best, "reduction": red, "rho_tuned_pid": rho_tuned,
+            "qualified": {c: best[c].mean_S is not None for c in best},
             "paper_qualifies": _paper_gains_qualify(sim, servo, plan)}  # fmt: skip
 
 
@@ -257,6 +279,7 @@ def run(quick: bool, figures_dir: pathlib.Path, *, seed: int = 0) -> Section:
                 series[(path_kind, v.name, scale)] = r
                 rows.append({"path": path_kind, "damping_scale": scale, "plant": v.name,
                              "kp": gains.kp, "status": r["status"], "rho": r["rho"],
+                             "rms_mm": 1000 * r["rms"],
                              "ratio": r["ratio"], "mean_S": r["mean_S"]})  # fmt: skip
     cases = list(FIXED_CASES) + strongest_cases(rows, cfg.extra_variants)
     rho_of = {(r["plant"], r["damping_scale"], r["path"]): r["rho"] for r in rows}
@@ -265,20 +288,57 @@ def run(quick: bool, figures_dir: pathlib.Path, *, seed: int = 0) -> Section:
         for path_kind in PATHS:
             t = _tuned_case(variants[name], scale, path_kind, cfg, seed)
             t.update(plant=_label(name, scale), name=name, scale=scale, path=path_kind,
-                     rho=float(rho_of[(name, scale, path_kind)]))  # fmt: skip
+                     rho=float(rho_of[(name, scale, path_kind)]),
+                     lam_range=series[(path_kind, name, scale)].get("lam_range"))  # fmt: skip
             tuned.append(t)
     figures = _figures(series, figures_dir)
     conclusions = plant_verdicts(tuned)
+    wide_md = ""
+    both = [t for t in tuned if _holds(t)]
+    if quick and both:
+        wide_md = (
+            "\n\nThe full run re-tunes every plant and path where both conditions "
+            f"hold with ±{WIDE_SPAN_DECADES:g} decades; skipped in the quick run.\n"
+        )
+    elif both:  # does the one win survive a wider search range (experiment 3(e))?
+        wrows = []
+        for t in both:
+            w = _tuned_case(variants[t["name"]], t["scale"], t["path"], cfg, seed,
+                            WIDE_SPAN_DECADES)  # fmt: skip
+            t["wide_reduction"] = w["reduction"]
+            still = w["reduction"] is not None and w["reduction"] > 0
+            wrows.append(
+                [
+                    t["plant"],
+                    t["path"],
+                    pct(t["reduction"]),
+                    pct(w["reduction"]),
+                    gains_cell(w["best"]["pid"], 3),
+                    gains_cell(w["best"]["vg"], 3),
+                ]
+            )
+            conclusions.append(
+                f"Re-tuned with ±{WIDE_SPAN_DECADES:g} decades (same budget for both), "
+                f"{t['plant']} on the {t['path']}: VG vs PID {pct(w['reduction'])} (±"
+                f"{SPAN_DECADES:g}: {pct(t['reduction'])}); condition (ii) "
+                + ("still holds." if still else "no longer holds.")
+            )
+        wide_md = ("\n\nWhere both conditions hold, PID and VG re-tuned with the paper's "
+                   f"gains × 10^±{WIDE_SPAN_DECADES:g} (same budget, seed and bound):\n\n"
+                   + md_table(["plant", "path", f"VG vs PID, ±{SPAN_DECADES:g}",
+                               f"VG vs PID, ±{WIDE_SPAN_DECADES:g}", "PID gains", "VG gains"],
+                              wrows))  # fmt: skip
     conclusions += _range_notes(tuned, rows)
     return Section(
         title="Does tip oscillation grow with |Lambda|, and does tuned VG win? Per plant",
-        markdown=_markdown(rows, quick, cfg) + _tuned_markdown(tuned, cfg, seed),
+        markdown=_markdown(rows, quick, cfg) + _tuned_markdown(tuned, cfg, seed) + wide_md,
         claims=_claims(tuned, cfg, seed),
         figures=figures,
         conclusions=conclusions,
         data={"first_half": rows, "cases": [list(c) for c in cases],
-              "tuned": [{k: t[k] for k in ("plant", "path", "rho", "reduction",
-                                            "rho_tuned_pid")} for t in tuned]},
+              "tuned": [{k: t.get(k) for k in ("plant", "path", "rho", "reduction",
+                                                "rho_tuned_pid", "wide_reduction")}
+                        for t in tuned]},
     )  # fmt: skip
 
 
@@ -294,13 +354,15 @@ def _markdown(rows: list[dict[str, object]], quick: bool, cfg: Settings) -> str:
         "on the direct drive."
         + (f" Quick run: trials cut to {cfg.first_half_s:g} s." if quick else ""),
         "",
-        "| path | arm damping | plant | kp V/m | status | rho | ratio | mean S (m^2) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| path | arm damping | plant | kp V/m | status | RMS error (mm) | rho | ratio | "
+        "mean S (m^2) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['path']} | x{r['damping_scale']:g} | {r['plant']} | {r['kp']:g} | "
-            f"{r['status']} | {r['rho']:.2f} | {r['ratio']:.2f} | {r['mean_S']:.3g} |"
+            f"{r['status']} | {r['rms_mm']:.3g} | {r['rho']:.2f} | {r['ratio']:.2f} | "
+            f"{r['mean_S']:.3g} |"
         )
     lines += [
         "",
@@ -309,6 +371,7 @@ def _markdown(rows: list[dict[str, object]], quick: bool, cfg: Settings) -> str:
         "which can change S. On the circle |Lambda| spans only about 20-24, so its rho "
         "says little about sensitivity as such. Tip noise acts only through the task "
         "error source (the encoder servo never reads the tip).",
+        "",
         "",
     ]
     return "\n".join(lines)
@@ -337,8 +400,7 @@ def _tuned_markdown(tuned: list[dict[str, object]], cfg: Settings, seed: int) ->
         cells = []
         for c in ("pid", "vg"):
             r = b[c]
-            g = ", ".join(f"{k} {v:.3g}" + (" (edge)" if k in r.at_bounds else "")
-                          for k, v in r.gains.items())  # fmt: skip
+            g = gains_cell(r, 3)
             cells.append("no qualifying run" if r.mean_S is None else g)
             cells.append(sci(r.mean_S))
         pq = t["paper_qualifies"]
@@ -365,6 +427,7 @@ def _range_notes(tuned: list[dict[str, object]], rows: list[dict[str, object]]) 
     notes = []
     tenth_ok = {(r["plant"], r["damping_scale"], r["path"]): r["status"] == "completed"
                 and np.isfinite(float(r["mean_S"])) for r in rows}  # fmt: skip
+    tenth_rms = {(r["plant"], r["damping_scale"], r["path"]): r["rms_mm"] for r in rows}
     for t in tuned:
         bad = [c.upper() for c, ok in t["paper_qualifies"].items() if not ok]
         if not bad:
@@ -376,7 +439,12 @@ def _range_notes(tuned: list[dict[str, object]], rows: list[dict[str, object]]) 
             f"(unstable or RMS error > {MAX_RMS_ERROR_M * 1000:g} mm); the search range "
             f"(paper's gains x 10^+-{SPAN_DECADES:g}) contains gains a tenth of the paper's "
             "(-1 decade); a tenth of Table 2's PID "
-            + ("completed stably in (a)" if ok10 else "did not complete in (a)")
+            + (
+                f"completed stably in (a), with RMS error "
+                f"{tenth_rms[(t['name'], t['scale'], t['path'])]:.3g} mm"
+                if ok10
+                else "did not complete in (a)"
+            )
             + "; the tuner found a qualifying gain set for "
             + (" and ".join(found) if found else "neither controller")
             + ". The range was used unchanged, the same rule for both controllers."

@@ -68,6 +68,9 @@ of an EM tracker's jitter such as the paper's trakSTAR; not fitted to anything).
 TASK_NOISE_LEVELS_M = (0.0, *NOISE_LEVELS_M)
 """Tip-sensor noise of the task-space servo in (d): none (the reference), then the
 two levels above."""
+CHATTER_MATTERS_PERCENT = 1.0
+"""Chatter (RMS above 50 Hz) below this share of the RMS tracking error is called too
+small to matter in the generated conclusions."""
 WIDE_SPAN_DECADES = 2.5
 """Search range (paper's gains x 10^+-this) of the re-tuning where (b)'s best gains
 ended at the edge of the usual range; full run only."""
@@ -153,11 +156,25 @@ def _ok_S(result) -> float | None:
     return result.mean_S if result.status == "completed" else None
 
 
-def _edge_gains(r: TuneResult) -> str:
-    if r.mean_S is None:
-        return "no qualifying run"
-    return ", ".join(f"{k} {v:.4g}" + (" (edge)" if k in r.at_bounds else "")
+def edge_side(r: TuneResult, name: str) -> str:
+    """'upper' or 'lower': which edge of its range gain ``name`` of ``r`` ended at."""
+    return "upper" if r.gains[name] > r.start_gains[name] else "lower"
+
+
+def edge_names(r: TuneResult) -> list[str]:
+    """The gains of ``r`` at an edge of the range, each with its side, e.g. 'ki (lower)'."""
+    return [f"{n} ({edge_side(r, n)})" for n in r.at_bounds]
+
+
+def gains_cell(r: TuneResult, digits: int = 4) -> str:
+    """The gains of ``r``, each at an edge marked '(upper edge)' or '(lower edge)'."""
+    return ", ".join(f"{k} {v:.{digits}g}"
+                     + (f" ({edge_side(r, k)} edge)" if k in r.at_bounds else "")
                      for k, v in r.gains.items())  # fmt: skip
+
+
+def _edge_gains(r: TuneResult) -> str:
+    return "no qualifying run" if r.mean_S is None else gains_cell(r)
 
 
 def _ratio_text(ours: dict[str, float], paper: dict[str, float]) -> str:
@@ -310,8 +327,9 @@ def chatter(run: TrialRun) -> dict[str, float]:
 def _chatter_conclusions(best, chat) -> list[str]:
     """Does the tuned winner (lower mean S at 10 ms) chatter more than the loser, and do
     tuned gains chatter more than the paper's?"""
-    out = []
-    more = []
+    out: list[str] = []
+    more: list[str] = []
+    matters: list[str] = []
     for kind in PATHS:
         bp, bv = best[kind]["pid"], best[kind]["vg"]
         if bp is None or bv is None:
@@ -323,18 +341,29 @@ def _chatter_conclusions(best, chat) -> list[str]:
         win, lose = ("pid", "vg") if bp.mean_S <= bv.mean_S else ("vg", "pid")
         paper = chat[("table2", kind, win)]["hf_rms"]
         ratio = hf[win] / hf[lose] if hf[lose] > 0 else math.inf
+        rms = {"pid": bp.rms_error_m, "vg": bv.rms_error_m}[win]
+        share = 100.0 * hf[win] / rms if rms else math.nan
         if hf[win] > hf[lose]:
             more.append(kind)
+            if share >= CHATTER_MATTERS_PERCENT:
+                matters.append(kind)
         out.append(
             f"Chatter above {CHATTER_CUTOFF_HZ:g} Hz on the {kind}: the tuned winner by mean S "
-            f"({win.upper()}) has {hf[win] * 1e6:.3g} µm RMS against {hf[lose] * 1e6:.3g} µm "
-            f"for tuned {lose.upper()} ({ratio:.3g}×), and {hf[win] / paper:.3g}× what "
-            f"{win.upper()} has with the paper's gains ({paper * 1e6:.3g} µm)."
+            f"({win.upper()}) has {hf[win] * 1e6:.3g} µm RMS ({share:.2g}% of its RMS "
+            f"tracking error) against {hf[lose] * 1e6:.3g} µm for tuned {lose.upper()} "
+            f"({ratio:.3g}×), and {hf[win] / paper:.3g}× what {win.upper()} has with the "
+            f"paper's gains ({paper * 1e6:.3g} µm)."
         )
     if more:
         out.append("Tuned winners chatter more than the tuned losers on: " + ", ".join(more)
-                   + "; mean S at 10 ms does not count that motion, so part of the winners' "
-                   "lower S may be chatter that S cannot see.")  # fmt: skip
+                   + "; " + (("mean S at 10 ms does not count that motion, and on "
+                              + ", ".join(matters) + f" it is at least "
+                              f"{CHATTER_MATTERS_PERCENT:g}% of the RMS error, so part of "
+                              "the winner's lower S may be chatter that S cannot see.")
+                             if matters else
+                             f"but everywhere below {CHATTER_MATTERS_PERCENT:g}% of the "
+                             "winner's RMS tracking error: too small to change the "
+                             "verdict."))  # fmt: skip
     elif out:
         out.append("On no path does the tuned winner chatter more than the loser.")
     return out
@@ -425,15 +454,14 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
         f"simulated trials per controller per seed, population {cfg.population}, seeds "
         f"{seeds_text}, the same range rule for both (the paper's gains for the path × "
         f"10^±{SPAN_DECADES:g}), and the same bound: RMS tracking error ≤ "
-        f"{MAX_RMS_ERROR_M * 1000:g} mm. '(edge)' marks a gain that ended at the edge of "
-        "its range (the optimum may lie beyond).\n\n",
+        f"{MAX_RMS_ERROR_M * 1000:g} mm. '(edge)' marks a gain that ended at the upper or "
+        "lower edge of its range (the optimum may lie beyond).\n\n",
     ]
     rows = []
     for kind in PATHS:
         for c in ("pid", "vg"):
             for r in tuned[kind][c]:
-                g = ", ".join(f"{k} {v:.4g}" + (" (edge)" if k in r.at_bounds else "")
-                              for k, v in r.gains.items())  # fmt: skip
+                g = gains_cell(r)
                 rms = "n/a" if r.rms_error_m is None else f"{r.rms_error_m * 1000:.3f}"
                 ch = chat.get((kind, c, r.seed), {})
                 hf = ch.get("hf_rms", math.nan)
@@ -638,7 +666,7 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
                 "n/a" if b is None else _ratio_text(b.gains, paper),
                 "n/a" if b is None or not t2 else
                 f"paper's gains give {t2 / b.mean_S:.3g}× the tuned mean S"
-                + (f"; at the edge of the range: {', '.join(b.at_bounds)}" if b.at_bounds
+                + (f"; at the edge of the range: {', '.join(edge_names(b))}" if b.at_bounds
                    else "")))  # fmt: skip
 
     conclusions = [f"With the paper's gains, {_verdict(table2[k]['reduction'], k)} (paper "
@@ -659,7 +687,7 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
     if lost:
         conclusions.append("PID beat VG after equal-budget tuning on: " + ", ".join(lost) + ".")
     edges = [
-        f"{k} {c.upper()} ({', '.join(best[k][c].at_bounds)})"
+        f"{k} {c.upper()} ({', '.join(edge_names(best[k][c]))})"
         for k in PATHS
         for c in ("pid", "vg")
         if best[k][c] is not None and best[k][c].at_bounds
@@ -704,7 +732,7 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
         narrow = _red(tuned[kind]["pid"][0].mean_S, tuned[kind]["vg"][0].mean_S)
         wider = _red(res["pid"][0].mean_S, res["vg"][0].mean_S)
         wide_verdict[kind] = (narrow, wider)
-        edges = [f"{c.upper()} {', '.join(res[c][0].at_bounds)}" for c in ("pid", "vg")
+        edges = [f"{c.upper()} {', '.join(edge_names(res[c][0]))}" for c in ("pid", "vg")
                  if res[c][0].at_bounds]  # fmt: skip
         same = narrow is not None and wider is not None and (narrow >= 0) == (wider >= 0)
         conclusions.append(

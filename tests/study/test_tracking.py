@@ -85,7 +85,8 @@ def test_the_chatter_conclusion_names_a_winner_that_chatters_more():
 
     from vgc_study.tracking import _chatter_conclusions
 
-    best = {k: {"pid": NS(mean_S=1.0, seed=0), "vg": NS(mean_S=2.0, seed=0)}
+    best = {k: {"pid": NS(mean_S=1.0, seed=0, rms_error_m=1e-4),
+                "vg": NS(mean_S=2.0, seed=0, rms_error_m=1e-4)}
             for k in ("line", "circle", "spiral")}  # fmt: skip
     chat = {("table2", k, c): {"hf_rms": 1e-6} for k in best for c in ("pid", "vg")}
     chat.update({(k, "pid", 0): {"hf_rms": 3e-6} for k in best})  # PID wins by S ...
@@ -93,5 +94,9 @@ def test_the_chatter_conclusion_names_a_winner_that_chatters_more():
     chat[("circle", "pid", 0)] = {"hf_rms": 0.5e-6}  # ... and chatters more except here
     out = _chatter_conclusions(best, chat)
     assert out[-1].startswith("Tuned winners chatter more than the tuned losers on: line, spiral;")
+    assert "at least 1% of the RMS error" in out[-1] and "(3% of its RMS" in out[0]
+    for k in best:  # the same chatter beside a 1 mm RMS error is too small to matter
+        best[k]["pid"].rms_error_m = 1e-3
+    assert "too small to change the verdict" in _chatter_conclusions(best, chat)[-1]
     chat.update({(k, "pid", 0): {"hf_rms": 0.5e-6} for k in best})
     assert _chatter_conclusions(best, chat)[-1].startswith("On no path")
