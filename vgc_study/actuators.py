@@ -329,6 +329,7 @@ def run(quick: bool, figures_dir: pathlib.Path, *, seed: int = 0) -> Section:
                                f"VG vs PID, ±{WIDE_SPAN_DECADES:g}", "PID gains", "VG gains"],
                               wrows))  # fmt: skip
     conclusions += _range_notes(tuned, rows)
+    figures.append(_verdict_figure(tuned, figures_dir))
     return Section(
         title="Does tip oscillation grow with |Lambda|, and does tuned VG win? Per plant",
         markdown=_markdown(rows, quick, cfg) + _tuned_markdown(tuned, cfg, seed) + wide_md,
@@ -487,13 +488,51 @@ def _figures(series: dict, figures_dir: pathlib.Path) -> list[str]:
             r = series[(path_kind, "direct", scale)]
             ax_l.plot(r["t"], r["lam"], color="k", lw=0.8)
             ax_s.set_title(f"{path_kind}, arm damping x{scale:g}")
+            for ax in (ax_s, ax_l):  # the start-up left out of rho
+                ax.axvspan(0.0, SKIP_S, color="0.9", lw=0)
             ax_s.set_ylabel("S(k), m^2")
             ax_l.set_ylabel("|Lambda|")
             ax_l.set_xlabel("t, s")
             ax_s.legend(fontsize=7)
+        fig.suptitle(f"{path_kind}: fixed PID at a tenth of Table 2's gains on three plants "
+                     f"(grey: first {SKIP_S:g} s, left out of rho)", fontsize=10)  # fmt: skip
         fig.tight_layout()
         paths.append(save(fig, figures_dir, f"actuators_{path_kind}.png"))
     return paths
+
+
+def _verdict_figure(tuned: list[dict[str, object]], figures_dir: pathlib.Path) -> str:
+    """rho (fixed gains) against VG's reduction after tuning, one point per plant and
+    path; the shaded quadrant is where the paper's phenomenon would sit."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    ax.axvspan(CORRELATION_HOLDS, 1.0, ymin=0.5, ymax=1.0, color="#d8f0d8", lw=0,
+               label=f"both hold: rho > {CORRELATION_HOLDS:g} and VG lower S")  # fmt: skip
+    markers = {"line": "o", "circle": "s"}
+    plants = list(dict.fromkeys(str(t["plant"]) for t in tuned))
+    labelled: set[str] = set()
+    for t in tuned:
+        red, plant = t["reduction"], str(t["plant"])
+        if red is None:
+            continue
+        ax.scatter(float(t["rho"]), float(red), marker=markers.get(str(t["path"]), "o"),
+                   color=f"C{plants.index(plant) % 10}", s=40,
+                   label=None if plant in labelled else plant)  # fmt: skip
+        labelled.add(plant)
+    ax.set_yscale("symlog", linthresh=10.0)
+    top = max([abs(float(t["reduction"])) for t in tuned if t["reduction"] is not None]
+              + [100.0])  # fmt: skip
+    ax.set_ylim(-top * 2, top * 2)
+    ax.set_xlim(-1.0, 1.0)
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.axvline(CORRELATION_HOLDS, color="k", lw=0.6, ls=":")
+    ax.set_xlabel("rho of S(k) with |Lambda|(k), fixed PID (a tenth of Table 2)")
+    ax.set_ylabel("VG's mean-S reduction vs PID after tuning, % (symlog)")
+    ax.set_title("Per plant: circles = line, squares = circle; points without a "
+                 "qualifying tuned pair are left out", fontsize=9)  # fmt: skip
+    ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    return save(fig, figures_dir, "actuators_verdict.png")
 
 
 if __name__ == "__main__":  # pragma: no cover - manual use
