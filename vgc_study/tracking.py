@@ -320,7 +320,8 @@ def chatter(run: TrialRun) -> dict[str, float]:
     if run.result.status != "completed":
         return {"hf_rms": math.nan, "S_1khz": math.nan}
     err = run.columns["x_actual"] - run.columns["x_desired"]
-    return {"hf_rms": high_frequency_rms(err, run.plan.rate_hz),
+    # over the whole trial, as mean S is: start-up chatter counts (it is often there)
+    return {"hf_rms": high_frequency_rms(err, run.plan.rate_hz, skip_s=0.0),
             "S_1khz": float(np.nanmean(fluctuation_index(err)))}  # fmt: skip
 
 
@@ -477,7 +478,8 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
         f"above {CHATTER_CUTOFF_HZ:g} Hz (its Nyquist frequency): such motion aliases into S "
         "by the chance of its phase, and a tone at a multiple of 100 Hz vanishes from it. "
         "The chatter column is the RMS of the 3-D tracking error (1 kHz, every step, the "
-        f"first 0.5 s left out) after an ideal FFT high-pass at {CHATTER_CUTOFF_HZ:g} Hz "
+        "whole trial as for mean S, start-up included) after an ideal FFT high-pass at "
+        f"{CHATTER_CUTOFF_HZ:g} Hz "
         "(`vgc_study.metrics.high_frequency_rms`): a distance a user can compare with the "
         "RMS error; mean S at 1 kHz is S with the paper's m = 5 over every control step "
         "(a 5 ms window). Neither is what the tuner minimises (mean S at 10 ms, as the "
