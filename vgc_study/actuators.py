@@ -13,11 +13,20 @@ runs the *same* gains, a tenth of Table 2's for the path (stable on all of them)
 direct drive also runs Table 2's own gains for reference. Nothing is tuned to the
 result; the numbers are reported as they come out.
 
-Contract: ``run(quick, figures_dir) -> {"title", "markdown", "claims", "figures"}``.
+Second half (the issue's question): for a few plants -- the direct drive and the
+two-mass drive, each with Table 1's arm damping and with x0.01, and the variant(s)
+with the strongest rho in the first half -- PID and VG are each tuned on the line and
+the circle by ``tracking.tune_fairly`` (the same search, range rule, RMS-error bound
+and budget for both), and VG's mean-S reduction after tuning is set beside rho. A
+plant shows the paper's phenomenon when both hold on a path: (i) rho >
+``CORRELATION_HOLDS`` and (ii) tuned VG has the lower mean S (``plant_verdicts``).
+
+Contract: ``run(quick, figures_dir, *, seed) -> Section`` (``vgc_study.contract``).
 """
 
 from __future__ import annotations
 
+import math
 import pathlib
 from dataclasses import dataclass
 
@@ -36,9 +45,21 @@ from vgc_core import (
     plan_trial,
     sample_stride,
 )
+from vgc_core.backends.simulator import batch_scores
 from vgc_core.defaults import DEFAULT_DURATION_S, paper_gains
 from vgc_core.paths import default_path
 from vgc_core.plants import Plant
+from vgc_core.tuning import SPAN_DECADES
+
+from .contract import Claim, Section, claim, md_table, num, pct, reduction_percent, sci
+from .figures import pyplot, save
+from .tracking import (
+    MAX_RMS_ERROR_M,
+    PAPER_REDUCTION,
+    WIDE_SPAN_DECADES,
+    gains_cell,
+    tune_fairly,
+)
 
 SKIP_S = 0.5
 """Start-up transient left out of the statistics, s."""
@@ -88,7 +109,9 @@ def _trial(sim: Simulator, ctl: Controller, plan) -> dict[str, object]:
     s = fluctuation_index(err[::stride])
     lam_s, t_s = lam[::stride], t[::stride]
     ok = np.isfinite(s) & (t_s >= SKIP_S)
-    out: dict[str, object] = {"status": result.status, "t": t_s, "S": s, "lam": lam_s}
+    rms = float(np.sqrt(np.mean(np.sum(err * err, axis=1)))) if err.size else float("nan")
+    out: dict[str, object] = {"status": result.status, "t": t_s, "S": s, "lam": lam_s,
+                              "rms": rms}  # fmt: skip
     if result.status != "completed" or ok.sum() < 10:
         out.update(rho=float("nan"), ratio=float("nan"), mean_S=float("nan"))
         return out
@@ -100,24 +123,155 @@ def _trial(sim: Simulator, ctl: Controller, plan) -> dict[str, object]:
     return out
 
 
-def run(quick: bool, figures_dir: pathlib.Path) -> dict:
-    """Run the experiment; figures go to ``figures_dir``. ``quick`` shortens trials."""
+@dataclass(frozen=True)
+class Settings:
+    """Trial lengths and the tuning budget of the second half."""
+
+    durations_s: dict[str, float]
+    first_half_s: float | None
+    """Cap on the first half's trial length (None: the paths' default lengths)."""
+    budget: int
+    """Simulated trials per controller, per plant, per path (one seed)."""
+    population: int
+    extra_variants: int
+    """How many first-half variants with the strongest rho are tuned as well."""
+
+
+def settings(quick: bool) -> Settings:
+    """Full: 10 s trials, 192 trials per controller (under ~8 min on 2 cores).
+    Quick: a pipeline check (3 s trials, 8 trials)."""
+    if quick:
+        return Settings({"line": 3.0, "circle": 3.0}, 6.0, 8, 8, 1)
+    return Settings({k: DEFAULT_DURATION_S[k] for k in PATHS}, None, 192, 16, 2)
+
+
+PATHS = ("line", "circle")
+FIXED_CASES = (("direct", 1.0), ("direct", 0.01), ("two_mass", 1.0), ("two_mass", 0.01))
+"""(variant name, arm damping scale) always tuned in the second half."""
+
+
+def _label(name: str, scale: float) -> str:
+    return f"{name}, arm damping x{scale:g}"
+
+
+def strongest_cases(rows: list[dict[str, object]], n: int,
+                    exclude: tuple[tuple[str, float], ...] = FIXED_CASES
+                    ) -> list[tuple[str, float]]:  # fmt: skip
+    """The ``n`` (variant, damping) pairs of the first half with the highest rho on
+    either path, leaving out ``exclude`` and the Table 2 reference rows."""
+    best: dict[tuple[str, float], float] = {}
+    for r in rows:
+        key = (str(r["plant"]), float(r["damping_scale"]))
+        rho = float(r["rho"])
+        if key in exclude or "Table 2" in key[0] or not np.isfinite(rho):
+            continue
+        best[key] = max(best.get(key, -math.inf), rho)
+    return sorted(best, key=lambda k: -best[k])[:n]
+
+
+def plant_verdicts(results: list[dict[str, object]],
+                   threshold: float = CORRELATION_HOLDS) -> list[str]:  # fmt: skip
+    """Sentences, one per plant, then one naming the plants where both conditions
+    hold on some path, or saying plainly that none does.
+
+    Each result: {"plant": label, "path": str, "rho": float, "reduction": % or None
+    (VG's mean-S reduction against PID after equal-budget tuning)}, optionally
+    "qualified": {"pid": bool, "vg": bool} (which controller found a gain set within
+    the error bound) and "lam_range": (min, max) of |Lambda| over the trial."""
+    by_plant: dict[str, list[dict[str, object]]] = {}
+    for r in results:
+        by_plant.setdefault(str(r["plant"]), []).append(r)
+    out, both = [], []
+    for plant, rs in by_plant.items():
+        parts = []
+        for r in rs:
+            rho, red = float(r["rho"]), r["reduction"]
+            i = bool(np.isfinite(rho) and rho > threshold)
+            ii = red is not None and float(red) > 0
+            if i and ii:
+                both.append(f"{plant} on the {r['path']}")
+            q = r.get("qualified") or {}
+            found = [c.upper() for c in ("pid", "vg") if q.get(c)]
+            if red is not None:
+                red_text = f"VG {'reduced' if ii else 'raised'} mean S by {abs(float(red)):.1f}%"
+            elif len(found) == 1:
+                red_text = f"only {found[0]} found gains within the error bound"
+            else:
+                red_text = "neither controller found gains within the error bound"
+            lam = r.get("lam_range")
+            span = f" (|Lambda| {lam[0]:.3g}-{lam[1]:.3g})" if lam else ""
+            parts.append(f"on the {r['path']}{span} (i) rho = {rho:.2f}, "
+                         f"{'above' if i else 'not above'} {threshold:g}, and (ii) after "
+                         f"tuning {red_text}")  # fmt: skip
+        out.append(f"{plant}: " + "; ".join(parts) + ".")
+    if both:
+        out.append("Both conditions (tip oscillation growing with |Lambda| under fixed "
+                   "gains, and VG reducing mean S after fair tuning) hold for: "
+                   + "; ".join(both) + ".")  # fmt: skip
+    else:
+        out.append("In none of the plants tried do both conditions hold (tip oscillation "
+                   "growing with |Lambda| under fixed gains, and VG reducing mean S after "
+                   "fair tuning): the paper's phenomenon did not appear.")  # fmt: skip
+    return out
+
+
+def _holds(t: dict[str, object], threshold: float = CORRELATION_HOLDS) -> bool:
+    """Both conditions on one plant and path: rho above the threshold, VG lower S."""
+    rho, red = float(t["rho"]), t["reduction"]
+    return bool(np.isfinite(rho) and rho > threshold and red is not None and float(red) > 0)
+
+
+def _paper_gains_qualify(sim: Simulator, servo: ServoSettings, plan) -> dict[str, bool]:
+    """Whether the paper's gains for the path (the search's start) stay finite within
+    the RMS-error bound on this plant."""
+    kind = plan.path.kind
+    ctrls = [Controller(paper_gains(kind, c), servo) for c in ("pid", "vg")]
+    sc = batch_scores(sim, ctrls, plan, sample_stride(plan.dt))
+    return {c: bool(s[3] == 1.0 and np.isfinite(s[0]) and s[1] <= MAX_RMS_ERROR_M)
+            for c, s in zip(("pid", "vg"), sc, strict=True)}  # fmt: skip
+
+
+def _tuned_case(v: Variant, scale: float, path_kind: str, cfg: Settings, seed: int,
+                span_decades: float = SPAN_DECADES) -> dict[str, object]:  # fmt: skip
+    sim = Simulator(dynamics=ArmDynamics(damping_scale=scale), plant=v.plant)
+    servo = ServoSettings(error_source=v.error_source)
+    dur = cfg.durations_s[path_kind]
+    res = tune_fairly(path_kind, dur, cfg.budget, (seed,), population=cfg.population,
+                      simulator=sim, servo=servo, span_decades=span_decades)  # fmt: skip
+    best = {c: res[c][0] for c in ("pid", "vg")}
+    s_pid, s_vg = best["pid"].mean_S, best["vg"].mean_S
+    red = reduction_percent(s_pid, s_vg) if s_pid and s_vg is not None else None
+    plan = plan_trial(sim.geometry, default_path(path_kind), 1000.0, dur)
+    rho_tuned = float("nan")
+    if s_pid is not None:  # rho again, under the tuned fixed PID
+        tuned_pid = Controller(PIDGains(**best["pid"].gains), servo)
+        rho_tuned = float(_trial(Simulator(dynamics=sim.dynamics, plant=v.plant),
+                                 tuned_pid, plan)["rho"])  # fmt: skip
+    return {"best": best, "reduction": red, "rho_tuned_pid": rho_tuned,
+            "qualified": {c: best[c].mean_S is not None for c in best},
+            "paper_qualifies": _paper_gains_qualify(sim, servo, plan)}  # fmt: skip
+
+
+def run(quick: bool, figures_dir: pathlib.Path, *, seed: int = 0) -> Section:
+    """Run the experiment; figures go to ``figures_dir``. ``quick`` shortens trials and
+    tuning; ``seed`` seeds the tuner (the plants' own noise keeps its default seed)."""
     figures_dir = pathlib.Path(figures_dir)
-    figures_dir.mkdir(parents=True, exist_ok=True)
+    cfg = settings(quick)
     rows: list[dict[str, object]] = []
     series: dict[tuple[str, str, float], dict[str, object]] = {}
     dampings = (1.0, 0.01)
-    for path_kind in ("line", "circle"):
+    variants = {v.name: v for v in _variants()}
+    for path_kind in PATHS:
         path = default_path(path_kind)
         duration = DEFAULT_DURATION_S.get(path_kind, 10.0)
-        if quick:
-            duration = min(duration, 6.0)
+        if cfg.first_half_s is not None:
+            duration = min(duration, cfg.first_half_s)
         plan = plan_trial(Simulator().geometry, path, 1000.0, duration)
         table2 = paper_gains(path_kind, "pid")
         tenth = PIDGains(kp=table2.kp / 10, ki=table2.ki / 10, kd=table2.kd / 10)
         for scale in dampings:
             dyn = ArmDynamics(damping_scale=scale)
-            runs = [(v, tenth) for v in _variants()]
+            runs = [(v, tenth) for v in variants.values()]
             runs.insert(0, (Variant("direct, Table 2 gains", DirectDrive()), table2))
             for v, gains in runs:
                 ctl = Controller(gains, ServoSettings(error_source=v.error_source))
@@ -125,32 +279,91 @@ def run(quick: bool, figures_dir: pathlib.Path) -> dict:
                 series[(path_kind, v.name, scale)] = r
                 rows.append({"path": path_kind, "damping_scale": scale, "plant": v.name,
                              "kp": gains.kp, "status": r["status"], "rho": r["rho"],
+                             "rms_mm": 1000 * r["rms"],
                              "ratio": r["ratio"], "mean_S": r["mean_S"]})  # fmt: skip
+    cases = list(FIXED_CASES) + strongest_cases(rows, cfg.extra_variants)
+    rho_of = {(r["plant"], r["damping_scale"], r["path"]): r["rho"] for r in rows}
+    tuned: list[dict[str, object]] = []
+    for name, scale in cases:
+        for path_kind in PATHS:
+            t = _tuned_case(variants[name], scale, path_kind, cfg, seed)
+            t.update(plant=_label(name, scale), name=name, scale=scale, path=path_kind,
+                     rho=float(rho_of[(name, scale, path_kind)]),
+                     lam_range=series[(path_kind, name, scale)].get("lam_range"))  # fmt: skip
+            tuned.append(t)
     figures = _figures(series, figures_dir)
-    return {
-        "title": "Does tip oscillation grow with |Lambda|? Fixed-gain PID on every plant",
-        "markdown": _markdown(rows, quick),
-        "claims": _claims(rows),
-        "figures": [str(f) for f in figures],
-    }
+    conclusions = plant_verdicts(tuned)
+    wide_md = ""
+    both = [t for t in tuned if _holds(t)]
+    if quick and both:
+        wide_md = (
+            "\n\nThe full run re-tunes every plant and path where both conditions "
+            f"hold with ±{WIDE_SPAN_DECADES:g} decades; skipped in the quick run.\n"
+        )
+    elif both:  # does the one win survive a wider search range (experiment 3(e))?
+        wrows = []
+        for t in both:
+            w = _tuned_case(variants[t["name"]], t["scale"], t["path"], cfg, seed,
+                            WIDE_SPAN_DECADES)  # fmt: skip
+            t["wide_reduction"] = w["reduction"]
+            still = w["reduction"] is not None and w["reduction"] > 0
+            wrows.append(
+                [
+                    t["plant"],
+                    t["path"],
+                    pct(t["reduction"]),
+                    pct(w["reduction"]),
+                    gains_cell(w["best"]["pid"], 3),
+                    gains_cell(w["best"]["vg"], 3),
+                ]
+            )
+            conclusions.append(
+                f"Re-tuned with ±{WIDE_SPAN_DECADES:g} decades (same budget for both), "
+                f"{t['plant']} on the {t['path']}: VG vs PID {pct(w['reduction'])} (±"
+                f"{SPAN_DECADES:g}: {pct(t['reduction'])}); condition (ii) "
+                + ("still holds." if still else "no longer holds.")
+            )
+        wide_md = ("\n\nWhere both conditions hold, PID and VG re-tuned with the paper's "
+                   f"gains × 10^±{WIDE_SPAN_DECADES:g} (same budget, seed and bound):\n\n"
+                   + md_table(["plant", "path", f"VG vs PID, ±{SPAN_DECADES:g}",
+                               f"VG vs PID, ±{WIDE_SPAN_DECADES:g}", "PID gains", "VG gains"],
+                              wrows))  # fmt: skip
+    conclusions += _range_notes(tuned, rows)
+    figures.append(_verdict_figure(tuned, figures_dir))
+    return Section(
+        title="Does tip oscillation grow with |Lambda|, and does tuned VG win? Per plant",
+        markdown=_markdown(rows, quick, cfg) + _tuned_markdown(tuned, cfg, seed) + wide_md,
+        claims=_claims(tuned, cfg, seed),
+        figures=figures,
+        conclusions=conclusions,
+        data={"first_half": rows, "cases": [list(c) for c in cases],
+              "tuned": [{k: t.get(k) for k in ("plant", "path", "rho", "reduction",
+                                                "rho_tuned_pid", "wide_reduction")}
+                        for t in tuned]},
+    )  # fmt: skip
 
 
-def _markdown(rows: list[dict[str, object]], quick: bool) -> str:
+def _markdown(rows: list[dict[str, object]], quick: bool, cfg: Settings) -> str:
     lines = [
+        "### (a) Fixed gains: does S follow |Lambda|?",
+        "",
         "Fixed-gain PID on the paper's line and circle for each actuator model; S(k) "
         "sampled every 10 ms (m = 5), the first 0.5 s left out. rho = Spearman rank "
         "correlation of S(k) with |Lambda|(k); ratio = mean S in the top third of "
         "|Lambda| over mean S in the bottom third. Gains: a tenth of Table 2's PID for "
         "every plant (Table 2's own gains make the two-mass loop unstable), plus Table 2 "
-        "on the direct drive." + (" Quick run: trials cut to 6 s." if quick else ""),
+        "on the direct drive."
+        + (f" Quick run: trials cut to {cfg.first_half_s:g} s." if quick else ""),
         "",
-        "| path | arm damping | plant | kp V/m | status | rho | ratio | mean S (m^2) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| path | arm damping | plant | kp V/m | status | RMS error (mm) | rho | ratio | "
+        "mean S (m^2) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['path']} | x{r['damping_scale']:g} | {r['plant']} | {r['kp']:g} | "
-            f"{r['status']} | {r['rho']:.2f} | {r['ratio']:.2f} | {r['mean_S']:.3g} |"
+            f"{r['status']} | {r['rms_mm']:.3g} | {r['rho']:.2f} | {r['ratio']:.2f} | "
+            f"{r['mean_S']:.3g} |"
         )
     lines += [
         "",
@@ -159,31 +372,109 @@ def _markdown(rows: list[dict[str, object]], quick: bool) -> str:
         "which can change S. On the circle |Lambda| spans only about 20-24, so its rho "
         "says little about sensitivity as such. Tip noise acts only through the task "
         "error source (the encoder servo never reads the tip).",
+        "",
+        "",
     ]
     return "\n".join(lines)
 
 
-def _claims(rows: list[dict[str, object]]) -> list[dict[str, object]]:
-    claims = []
-    for r in rows:
-        rho = r["rho"]
-        holds = bool(np.isfinite(rho) and rho > CORRELATION_HOLDS)
-        claims.append({
-            "claim": f"S grows with |Lambda| under fixed-gain PID ({r['path']}, "
-                     f"arm damping x{r['damping_scale']:g}, {r['plant']})",
-            "holds": holds,
-            "evidence": f"rho = {rho:.2f}, top/bottom-third S ratio = {r['ratio']:.2f}, "
-                        f"status {r['status']}",
-        })  # fmt: skip
-    return claims
+def _tuned_markdown(tuned: list[dict[str, object]], cfg: Settings, seed: int) -> str:
+    lines = [
+        "### (b) Each controller tuned on each plant, equal budget",
+        "",
+        f"Plants: the direct and two-mass drives at both arm dampings, and the "
+        f"{cfg.extra_variants} first-half variant(s) with the highest rho on either path "
+        "(chosen by the code from table (a)). Each: PID and VG tuned by "
+        f"`tracking.tune_fairly` ({cfg.budget} trials per controller, population "
+        f"{cfg.population}, seed {seed}, range the paper's gains x 10^+-{SPAN_DECADES:g} "
+        f"for both, RMS error <= {MAX_RMS_ERROR_M * 1000:g} mm, trials of "
+        + ", ".join(f"{k} {v:g} s" for k, v in cfg.durations_s.items())
+        + "); the same servo error source as in (a). S is measured on the true tip. rho "
+        "is (a)'s, under a tenth of Table 2's PID; 'rho, tuned PID' repeats it under the "
+        "tuned PID gains. 'paper gains qualify' says whether the search's start (the "
+        "paper's gains) is stable within the error bound on that plant.",
+        "",
+    ]
+    rows = []
+    for t in tuned:
+        b = t["best"]
+        cells = []
+        for c in ("pid", "vg"):
+            r = b[c]
+            g = gains_cell(r, 3)
+            cells.append("no qualifying run" if r.mean_S is None else g)
+            cells.append(sci(r.mean_S))
+        pq = t["paper_qualifies"]
+        rows.append(
+            [
+                t["plant"],
+                t["path"],
+                f"{t['rho']:.2f}",
+                num(t["rho_tuned_pid"], 2),
+                *cells,
+                pct(t["reduction"]),
+                f"PID {'yes' if pq['pid'] else 'no'}, VG {'yes' if pq['vg'] else 'no'}",
+            ]
+        )
+    lines.append(md_table(["plant", "path", "rho (a)", "rho, tuned PID", "PID gains",
+                           "mean S PID (m²)", "VG gains", "mean S VG (m²)", "VG vs PID",
+                           "paper gains qualify"], rows))  # fmt: skip
+    return "\n".join(lines)
 
 
-def _figures(series: dict, figures_dir: pathlib.Path) -> list[pathlib.Path]:
-    import matplotlib
+def _range_notes(tuned: list[dict[str, object]], rows: list[dict[str, object]]) -> list[str]:
+    """Whether the range rule (paper x 10^+-span) held stable gains where the paper's
+    own gains do not qualify."""
+    notes = []
+    tenth_ok = {(r["plant"], r["damping_scale"], r["path"]): r["status"] == "completed"
+                and np.isfinite(float(r["mean_S"])) for r in rows}  # fmt: skip
+    tenth_rms = {(r["plant"], r["damping_scale"], r["path"]): r["rms_mm"] for r in rows}
+    for t in tuned:
+        bad = [c.upper() for c, ok in t["paper_qualifies"].items() if not ok]
+        if not bad:
+            continue
+        found = [c.upper() for c in ("pid", "vg") if t["best"][c].mean_S is not None]
+        ok10 = tenth_ok.get((t["name"], t["scale"], t["path"]), False)
+        notes.append(
+            f"{t['plant']}, {t['path']}: the paper's {' and '.join(bad)} gains do not qualify "
+            f"(unstable or RMS error > {MAX_RMS_ERROR_M * 1000:g} mm); the search range "
+            f"(paper's gains x 10^+-{SPAN_DECADES:g}) contains gains a tenth of the paper's "
+            "(-1 decade); a tenth of Table 2's PID "
+            + (
+                f"completed stably in (a), with RMS error "
+                f"{tenth_rms[(t['name'], t['scale'], t['path'])]:.3g} mm"
+                if ok10
+                else "did not complete in (a)"
+            )
+            + "; the tuner found a qualifying gain set for "
+            + (" and ".join(found) if found else "neither controller")
+            + ". The range was used unchanged, the same rule for both controllers."
+        )
+    return notes
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+def _claims(tuned: list[dict[str, object]], cfg: Settings, seed: int) -> list[Claim]:
+    out = []
+    for t in tuned:
+        rho, red = float(t["rho"]), t["reduction"]
+        i = bool(np.isfinite(rho) and rho > CORRELATION_HOLDS)
+        ii = red is not None and float(red) > 0
+        out.append(
+            claim(
+                f"fixed-gain oscillation grows with |Λ| and tuned VG cuts mean S "
+                f"({t['plant']}, {t['path']})",
+                f"yes (Sec. 3.3); VG cuts S by {PAPER_REDUCTION[t['path']]}%",
+                f"ρ = {rho:.2f}; VG vs PID {pct(red)}",
+                f"(i) ρ > {CORRELATION_HOLDS:g}: {'yes' if i else 'no'}; (ii) VG lower S: "
+                f"{'yes' if ii else 'no'}",
+                f"ρ under a tenth of Table 2's PID; tuning {cfg.budget} trials each, seed {seed}",
+            )
+        )
+    return out
+
+
+def _figures(series: dict, figures_dir: pathlib.Path) -> list[str]:
+    plt = pyplot()
     paths = []
     for path_kind in ("line", "circle"):
         fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
@@ -197,20 +488,55 @@ def _figures(series: dict, figures_dir: pathlib.Path) -> list[pathlib.Path]:
             r = series[(path_kind, "direct", scale)]
             ax_l.plot(r["t"], r["lam"], color="k", lw=0.8)
             ax_s.set_title(f"{path_kind}, arm damping x{scale:g}")
+            for ax in (ax_s, ax_l):  # the start-up left out of rho
+                ax.axvspan(0.0, SKIP_S, color="0.9", lw=0)
             ax_s.set_ylabel("S(k), m^2")
             ax_l.set_ylabel("|Lambda|")
             ax_l.set_xlabel("t, s")
             ax_s.legend(fontsize=7)
+        fig.suptitle(f"{path_kind}: fixed PID at a tenth of Table 2's gains on three plants "
+                     f"(grey: first {SKIP_S:g} s, left out of rho)", fontsize=10)  # fmt: skip
         fig.tight_layout()
-        out = figures_dir / f"actuators_{path_kind}.png"
-        fig.savefig(out, dpi=110)
-        plt.close(fig)
-        paths.append(out)
+        paths.append(save(fig, figures_dir, f"actuators_{path_kind}.png"))
     return paths
+
+
+def _verdict_figure(tuned: list[dict[str, object]], figures_dir: pathlib.Path) -> str:
+    """rho (fixed gains) against VG's reduction after tuning, one point per plant and
+    path; the shaded quadrant is where the paper's phenomenon would sit."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    ax.axvspan(CORRELATION_HOLDS, 1.0, ymin=0.5, ymax=1.0, color="#d8f0d8", lw=0,
+               label=f"both hold: rho > {CORRELATION_HOLDS:g} and VG lower S")  # fmt: skip
+    markers = {"line": "o", "circle": "s"}
+    plants = list(dict.fromkeys(str(t["plant"]) for t in tuned))
+    labelled: set[str] = set()
+    for t in tuned:
+        red, plant = t["reduction"], str(t["plant"])
+        if red is None:
+            continue
+        ax.scatter(float(t["rho"]), float(red), marker=markers.get(str(t["path"]), "o"),
+                   color=f"C{plants.index(plant) % 10}", s=40,
+                   label=None if plant in labelled else plant)  # fmt: skip
+        labelled.add(plant)
+    ax.set_yscale("symlog", linthresh=10.0)
+    top = max([abs(float(t["reduction"])) for t in tuned if t["reduction"] is not None]
+              + [100.0])  # fmt: skip
+    ax.set_ylim(-top * 2, top * 2)
+    ax.set_xlim(-1.0, 1.0)
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.axvline(CORRELATION_HOLDS, color="k", lw=0.6, ls=":")
+    ax.set_xlabel("rho of S(k) with |Lambda|(k), fixed PID (a tenth of Table 2)")
+    ax.set_ylabel("VG's mean-S reduction vs PID after tuning, % (symlog)")
+    ax.set_title("Per plant: circles = line, squares = circle; points without a "
+                 "qualifying tuned pair are left out", fontsize=9)  # fmt: skip
+    ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    return save(fig, figures_dir, "actuators_verdict.png")
 
 
 if __name__ == "__main__":  # pragma: no cover - manual use
     import sys
 
-    res = run(quick="--quick" in sys.argv, figures_dir=pathlib.Path("figures"))
+    res = run("--quick" in sys.argv, pathlib.Path("figures"))
     print(res["markdown"])
