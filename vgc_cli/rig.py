@@ -7,6 +7,7 @@ import signal
 import sys
 
 from .output import fail
+from .plant_options import add_plant_options, plant_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,13 +27,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--counts-per-m", type=int, default=1_000_000, help="encoder resolution")
     p.add_argument("--fault", action="append", default=[], metavar="KIND=VALUE",
                    help=f"inject a fault (repeatable): {FAULT_HELP}")  # fmt: skip
+    add_plant_options(p)
     p.set_defaults(handler=execute)
 
 
 def execute(args: argparse.Namespace) -> int:
+    from vgc_core import InvalidParameter
     from vgc_core.backends.rig import RigFaults, VirtualRig, parse_fault
+    from vgc_core.backends.simulator import Simulator
 
     faults = RigFaults()
+    try:
+        plant, dynamics = plant_from_args(args)
+    except InvalidParameter as err:
+        return fail(str(err))
+    simulator = Simulator(plant=plant, dynamics=dynamics)
     try:
         for text in args.fault:
             parse_fault(text, faults)
@@ -42,7 +51,7 @@ def execute(args: argparse.Namespace) -> int:
             raise ValueError(f"--counts-per-m {args.counts_per_m} is not allowed: > 0")
     except ValueError as err:
         return fail(str(err))
-    rig = VirtualRig(counts_per_m=args.counts_per_m, tracker_hz=args.tracker_hz,
+    rig = VirtualRig(simulator, counts_per_m=args.counts_per_m, tracker_hz=args.tracker_hz,
                      tracker_noise_m=args.tracker_noise, faults=faults)  # fmt: skip
     address = rig.open_tcp(args.port) if args.tcp else rig.open_pty()
     print(address, flush=True)  # the first stdout line: what --serial-port takes

@@ -243,3 +243,8 @@ def test_bad_plant_options_are_refused_naming_the_field(args: list[str], named: 
     assert proc.returncode == 2
     assert named in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_rig_takes_the_plant_options_and_refuses_bad_ones() -> None:
+    proc = vgc("rig", "--plant", "direct", "--plant-option", "backlash_m=1e-5")
+    assert proc.returncode == 2 and "backlash_m" in proc.stderr

@@ -168,3 +168,21 @@ def test_mutated_valid_frames_never_stop_the_rig_or_get_applied(rig):
     assert r._decoder.crc_errors + r._decoder.framing_errors >= sent > 250
     t = link.ask(sp.SetVoltages(volts=(0.25,) * 6), sp.Telemetry)
     assert np.allclose(r.outputs, 0.25) and not t.status & sp.ST_FAULT
+
+
+def test_with_a_two_mass_drive_the_encoders_read_the_motor_side():
+    from vgc_core import TwoMassDrive
+    from vgc_core.backends.simulator import Simulator
+
+    r = VirtualRig(Simulator(plant=TwoMassDrive()), seed=1)
+    r.sim.reset(np.array([0.0, -0.2, 0.0, 0.3]))  # bent: the springs carry rod forces
+    motor_side = r.sim.state[8:14]
+    arm_side = rod_lengths(r.geometry, r.sim.state[:4])
+    counted = (np.array(r._raw_counts()) / r.counts_per_m) + r.rod_zero_m
+    assert np.abs(counted - motor_side).max() <= 0.5e-6 + 1e-12  # y, to one count
+    assert np.abs(motor_side - arm_side).max() > 2e-6  # and y is not l(psi)
+    # The direct drive has no motor side: its encoders read l(psi) as before.
+    d = VirtualRig(seed=1)
+    d.sim.reset(np.array([0.0, -0.2, 0.0, 0.3]))
+    direct = (np.array(d._raw_counts()) / d.counts_per_m) + d.rod_zero_m
+    assert np.abs(direct - rod_lengths(d.geometry, d.sim.state[:4])).max() <= 0.5e-6 + 1e-12

@@ -283,8 +283,9 @@ class VirtualRig:
             self._t_sim += PLANT_STEP_S
 
     def _raw_counts(self) -> np.ndarray:
-        """Encoder counts before homing: rod length over the straight arm's, quantised."""
-        lengths = rod_lengths(self.geometry, self.sim.state[:4])
+        """Encoder counts before homing: encoder length over the straight arm's rod
+        length, quantised (with a two-mass drive the encoder reads the motor side)."""
+        lengths = self.sim.encoder_lengths()
         return np.rint((lengths - self.rod_zero_m) * self.counts_per_m).astype(np.int64)
 
     def counts(self) -> tuple[int, ...]:

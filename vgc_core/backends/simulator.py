@@ -232,6 +232,14 @@ class Simulator:
         self.time_s = 0.0
         self._zeroed = False
 
+    def encoder_lengths(self) -> np.ndarray:
+        """Rod lengths (m) the rod encoders read now: the motor-side positions y with a
+        drive that has them (``TwoMassDrive``: the encoder sits on the motor), the arm's
+        own l(psi) otherwise. The virtual rig reports these, as a board would."""
+        if self.plant.extra_states:
+            return self.state[8:14].copy()
+        return rod_lengths(self.geometry, self.state[:4])
+
     def initial_state(self, config: np.ndarray) -> np.ndarray:
         """The full state at rest at ``config``, motors (if any) holding it statically."""
         state = np.zeros(8 + self.plant.extra_states)
