@@ -405,14 +405,10 @@ class _TrialRun:
         if recorder is not None:
             recorder.finish(result)
             if recorder.error is not None and result.status == "completed":
-                result = _replace(result, status="aborted", reason=recorder.error)
-            result = _replace(result, recording=name)
+                result = dataclasses.replace(result, status="aborted", reason=recorder.error)
+            result = dataclasses.replace(result, recording=name)
         self.loop = None
         self.outbox.put(("finished", trial_id, result))
-
-
-def _replace(result: TrialResult, **changes: object) -> TrialResult:
-    return dataclasses.replace(result, **changes)
 
 
 class _Terminated(BaseException):
