@@ -3,7 +3,9 @@
 # Build from the repository root (the build context must hold pyproject.toml):
 #     docker build -f docker/Dockerfile -t vgc-lab .
 # Run (inside the container the server binds 0.0.0.0, which vgc serve only allows with a
-# token, so VGC_TOKEN (8+ characters) is required; publish the port on loopback only):
+# token, so VGC_TOKEN (8+ characters) is required; vgc serve reads it from the
+# environment, never from its command line, where `ps` would show it; publish the port
+# on loopback only):
 #     docker run --rm -e VGC_TOKEN=change-me-please -p 127.0.0.1:8000:8000 \
 #         -v vgc-recordings:/data/recordings vgc-lab
 FROM python:3.11-slim
@@ -49,4 +51,4 @@ HEALTHCHECK --interval=30s --timeout=5s --start-period=30s --retries=3 \
 
 # `exec` makes vgc serve PID 1, so `docker stop` (SIGTERM) reaches it and a running trial
 # is aborted with its recording closed. Without VGC_TOKEN the shell refuses to start.
-CMD ["sh", "-c", ": \"${VGC_TOKEN:?is not set: binding 0.0.0.0 needs a token of 8+ characters, e.g. docker run -e VGC_TOKEN=...}\"; exec vgc serve --host 0.0.0.0 --port 8000 --recordings /data/recordings --token \"$VGC_TOKEN\""]
+CMD ["sh", "-c", ": \"${VGC_TOKEN:?is not set: binding 0.0.0.0 needs a token of 8+ characters, e.g. docker run -e VGC_TOKEN=...}\"; exec vgc serve --host 0.0.0.0 --port 8000 --recordings /data/recordings"]

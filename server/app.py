@@ -1,4 +1,10 @@
-"""``create_app(settings)``: the FastAPI app of `vgc serve`."""
+"""``create_app(settings)``: the FastAPI app of `vgc serve`.
+
+In front of every route sits ``security.Guard`` (Host and Origin allowlists, the token
+checked before the body, bounded bodies, security headers). The lifespan starts the
+robot process and the 3-D scene, and on shutdown aborts a running trial (its recording
+is closed), ends the robot process and the worker pool.
+"""
 
 from __future__ import annotations
 
@@ -11,44 +17,64 @@ from fastapi import FastAPI
 import vgc_core
 
 from . import errors
+from .docs import mount_docs
 from .routers import analysis, health, paths, recordings, replay, telemetry, trials, viser
 from .scene import ArmScene
+from .security import AccessPolicy, Guard
 from .settings import Settings
 from .telemetry import TelemetryHub
 from .trials import TrialManager
 from .web import mount_dashboard
+from .work import WorkPool
 
 __all__ = ["create_app"]
 
 
 def create_app(settings: Settings) -> FastAPI:
-    """The app with its routers, error handlers and a lifespan that starts the trial
-    manager and, on shutdown, aborts a running trial so that its recording is closed."""
+    """The app with its guard, routers, error handlers and lifespan."""
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         app.state.hub.bind(asyncio.get_running_loop())
+        manager: TrialManager = app.state.manager
+        await asyncio.to_thread(manager.open)
         scene = None
-        if settings.scene:  # the geometry comes from the robot process (started already)
-            scene = ArmScene(await asyncio.to_thread(lambda: app.state.manager.geometry))
+        if settings.scene:  # the geometry comes from the robot process
+            scene = ArmScene(await asyncio.to_thread(lambda: manager.geometry))
         app.state.scene = scene
-        app.state.manager.scene = scene
-        yield
-        await asyncio.to_thread(app.state.manager.shutdown)
-        if scene is not None:
-            await asyncio.to_thread(scene.close)
+        manager.scene = scene
+        try:
+            yield
+        finally:
+            await asyncio.to_thread(manager.shutdown)
+            app.state.work.close()
+            if scene is not None:
+                await asyncio.to_thread(scene.close)
 
     app = FastAPI(
         title="vgc-lab",
         version=vgc_core.__version__,
-        description="Run, record and compare variable-gain control trials on a continuum robot.",
+        description=(
+            "Run, record and compare variable-gain control trials on a continuum robot. "
+            "With a token, every request but reads (GET) and the emergency stop needs it "
+            "(`Authorization: Bearer <token>`); POST /api/estop is open to all."
+        ),
         lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.hub = TelemetryHub()
     app.state.manager = TrialManager(settings, app.state.hub)
+    app.state.work = WorkPool()
+    app.state.scene = None
     errors.install(app)
     for module in (health, trials, paths, recordings, replay, analysis, telemetry, viser):
         app.include_router(module.router)
+    mount_docs(app)
     mount_dashboard(app)
+    policy = AccessPolicy.build(settings.host, settings.port, settings.allowed_hosts,
+                                settings.token, max_body_bytes=settings.max_body_bytes,
+                                body_timeout_s=settings.body_timeout_s)  # fmt: skip
+    app.add_middleware(Guard, policy=policy)
     return app

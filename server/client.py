@@ -85,9 +85,10 @@ class Lab:
         """Geometry, backend, current configuration and the running trial's id (if any)."""
         return self._json("GET", "/api/robot")
 
-    def estop(self) -> dict[str, Any] | None:
-        """Zero the outputs and abort the running trial; None when nothing ran. Needs no
-        token on the server, so a script's ``finally`` can always call it."""
+    def estop(self) -> dict[str, Any]:
+        """Zero the outputs and abort the trial (planning or running): ``outputs_zeroed``,
+        ``message``, ``trial`` (the aborted one, or None) and the robot process's
+        timestamps. Needs no token, so a script's ``finally`` can always call it."""
         return self._json("POST", "/api/estop")
 
     # -- trials --------------------------------------------------------------------

@@ -7,6 +7,8 @@ bad input.
 
 from __future__ import annotations
 
+import re
+
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
@@ -21,6 +23,9 @@ from vgc_core import (
     UnreachablePath,
     VgcError,
 )
+from vgc_core.errors import excerpt
+
+from .work import ServerBusy
 
 __all__ = [
     "ErrorBody",
@@ -83,6 +88,7 @@ ERRORS: dict[type[VgcError], int] = {
     SceneUnavailable: 409,
     RecordingWriteError: 507,
     RobotProcessDied: 503,
+    ServerBusy: 503,
 }
 """Status code of each error class (the most specific class wins)."""
 
@@ -94,14 +100,29 @@ def _status(err: VgcError) -> int:
     return 400
 
 
-def _body(err: VgcError, request: Request | None = None) -> dict[str, object]:
-    message = str(err)
+MESSAGE_CHARS = 1000
+"""Longest message in an error body (a sentence, never the whole input)."""
+_ABSOLUTE_PATH = re.compile(r"(?<![\w.:/])/(?!api/|docs|viser)(?:[^\s/'\"]+/)+([^\s/'\"]*)")
+"""An absolute file path in a message (not a URL, not one of our own API paths)."""
+
+
+def _public_message(message: str, request: Request | None) -> str:
+    """The message as a client may see it: recording names, never the server's folders
+    (any absolute path is cut to its last part), and never more than MESSAGE_CHARS."""
     if request is not None:
-        # Clients see recording names, not where the server keeps them.
         folder = request.app.state.settings.recordings
         for prefix in {str(folder.resolve()) + "/", str(folder) + "/"}:
             message = message.replace(prefix, "")
-    body = {"error": err.code, "message": message}
+        for name in {str(folder.resolve()), str(folder)}:
+            message = message.replace(name, "the recordings folder")
+    message = _ABSOLUTE_PATH.sub(lambda m: m.group(1) or "a folder", message)
+    if len(message) > MESSAGE_CHARS:
+        message = message[:MESSAGE_CHARS] + "..."
+    return message
+
+
+def _body(err: VgcError, request: Request | None = None) -> dict[str, object]:
+    body = {"error": err.code, "message": _public_message(str(err), request)}
     if isinstance(err, TrialConflict):
         body["trial_id"] = err.trial_id
     return body
@@ -114,8 +135,11 @@ def _validation_message(exc: RequestValidationError) -> str:
         if e.get("type") == "json_invalid":
             return "the request body is not valid JSON: " + str(e.get("ctx", {}).get("error", ""))
         value = e.get("input")
-        shown = "" if value is None or isinstance(value, dict) else f" = {value!r}"
+        shown = "" if value is None or isinstance(value, dict) else f" = {excerpt(value)}"
         parts.append(f"{loc or 'body'}{shown} is not allowed: {e.get('msg', 'invalid')}")
+        if len(parts) >= 5:
+            parts.append(f"and {len(exc.errors()) - 5} more")
+            break
     return "; ".join(parts) or "the request is not valid"
 
 
@@ -124,7 +148,9 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(VgcError)
     async def _vgc(request: Request, exc: VgcError) -> JSONResponse:
-        return JSONResponse(_body(exc, request), status_code=_status(exc))
+        status = _status(exc)
+        headers = {"Retry-After": "1"} if status == 503 else None
+        return JSONResponse(_body(exc, request), status_code=status, headers=headers)
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
@@ -137,10 +163,8 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
         # A bug, not bad input: still a JSON body, so clients never see a bare 500.
-        return JSONResponse(
-            {"error": "internal_error", "message": f"unexpected {type(exc).__name__}: {exc}"},
-            status_code=500,
-        )
+        message = _public_message(f"unexpected {type(exc).__name__}: {exc}", request)
+        return JSONResponse({"error": "internal_error", "message": message}, status_code=500)
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:

@@ -7,10 +7,12 @@ from typing import Annotated, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
+from vgc_core.paths import WAYPOINTS_MAX
+
 __all__ = [
     "Finite", "GainsIn", "PathIn", "TrialCreate", "TrialPublic", "ResultPublic",
     "RecordingPublic", "RobotPublic", "HealthPublic", "SensitivityPublic", "WorkspacePublic",
-    "ReplayOpen", "ReplayChange",
+    "ReplayOpen", "ReplayChange", "EstopPublic",
 ]  # fmt: skip
 
 
@@ -43,7 +45,7 @@ class PathIn(_Strict):
     displacement_m: list[Finite] | None = Field(None, min_length=3, max_length=3,
                                                 description="step move, m")  # fmt: skip
     points_m: list[Annotated[list[Finite], Field(min_length=3, max_length=3)]] | None = Field(
-        None, min_length=2, max_length=100_000, description="waypoints, m"
+        None, min_length=2, max_length=WAYPOINTS_MAX, description="waypoints, m"
     )
     times_s: list[Finite] | None = Field(None, description="waypoint times, s")
 
@@ -105,6 +107,26 @@ class TrialPublic(BaseModel):
     recording: str | None
     """File name of its recording in the recordings folder."""
     result: ResultPublic | None
+    message: str | None = None
+    """What the last command did to it (e.g. 'stop requested while planning: ...')."""
+
+
+class EstopPublic(BaseModel):
+    """What an emergency stop did."""
+
+    outputs_zeroed: bool
+    """The robot process confirmed that it commanded zero to every motor (False: it did
+    not confirm in time and was killed, so the serial port closed and the board's
+    watchdog stops the motors)."""
+    message: str
+    trial: TrialPublic | None
+    """The trial it aborted (planning or running), if any."""
+    requested_ns: int
+    """When the server received the request (CLOCK_MONOTONIC, ns)."""
+    received_ns: int | None
+    """When the robot process received it (CLOCK_MONOTONIC, ns)."""
+    zeroed_ns: int | None
+    """When the robot process had zeroed the outputs (CLOCK_MONOTONIC, ns)."""
 
 
 class RecordingPublic(BaseModel):

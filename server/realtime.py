@@ -20,13 +20,23 @@ from __future__ import annotations
 import contextlib
 import os
 
-__all__ = ["Scheduling", "FIFO_PRIORITY", "NICE"]
+__all__ = ["Scheduling", "FIFO_PRIORITY", "NICE", "name_process"]
 
 FIFO_PRIORITY = 10
 NICE = -10
 BACKGROUND_FIFO_PRIORITY = 5
 BACKGROUND_NICE = -5
 MODES = ("auto", "fifo", "nice", "off")
+
+
+def name_process(name: str) -> None:
+    """Name the calling process (``ps``, ``top``, /proc/PID/comm; at most 15 bytes), so
+    that an operator and the tests can tell the robot process from the workers."""
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(15, name.encode()[:15], 0, 0, 0)  # PR_SET_NAME
 
 
 class Scheduling:

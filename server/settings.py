@@ -39,8 +39,17 @@ class Settings:
     recordings: Path = field(default_factory=lambda: Path("recordings"))
     """Folder every trial is recorded into."""
     token: str | None = None
-    """When set, every request that moves the robot or changes data must carry it
-    (``Authorization: Bearer <token>`` or ``X-VGC-Token``); read-only views need not."""
+    """When set, every request but reads (GET/HEAD) and the emergency stop must carry it
+    (``Authorization: Bearer <token>`` or ``X-VGC-Token``), checked before the body."""
+    allowed_hosts: tuple[str, ...] = ()
+    """Host names the server answers to beyond the loopback names, the bound address
+    and IP literals (``--allowed-host``): anything else is refused (DNS rebinding)."""
+    max_body_bytes: int = 2_000_000
+    """Largest request body; a larger one is refused with 413 before it is read."""
+    body_timeout_s: float = 30.0
+    """A request body must arrive completely within this time (408 otherwise)."""
+    shutdown_grace_s: float = 3.0
+    """On SIGTERM/SIGINT the robot stops at once; open connections get this long."""
     telemetry_hz: float = 30.0
     """Default rate of the telemetry WebSocket."""
     scene: bool = True
@@ -62,6 +71,15 @@ class Settings:
             )
         if self.backend != "sim" and (self.plant is not None or self.dynamics is not None):
             raise InvalidParameter("plant", self.plant, "a simulated plant only with --backend sim")
+        if not isinstance(self.max_body_bytes, int) or self.max_body_bytes < 1000:
+            raise InvalidParameter("max_body_bytes", self.max_body_bytes, "at least 1000 bytes")
+        for name in ("body_timeout_s", "shutdown_grace_s"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not 0.1 <= value <= 3600:
+                raise InvalidParameter(name, value, "from 0.1 to 3600 s")
+        for name in self.allowed_hosts:
+            if not isinstance(name, str) or not name or any(c in name for c in "/:@ "):
+                raise InvalidParameter("allowed_host", name, "a host name such as robot-pc.lab")
         if self.token is not None and len(self.token) < 8:
             raise InvalidParameter("token", "(hidden)", "at least 8 characters")
         if not is_loopback(self.host) and not self.token:

@@ -1,12 +1,17 @@
 """The trial manager: owns the one robot and runs at most one trial at a time.
 
 The robot itself, its control loop and the recorder live in the robot process
-(``robot_process.py``): a trial is planned and run there, paced to the wall clock, and
+(``server/robot/``): a trial is planned and run there, paced to the wall clock, and
 recorded; this side only starts, stops and looks, and feeds each block of samples to
 the telemetry hub and the 3-D scene. Starting a trial while one runs raises
 ``TrialConflict`` (HTTP 409 with the running trial's id). ``stop`` ends a trial at the
-next 10 ms block; ``emergency_stop`` zeroes the outputs at once and aborts it; both
-keep the recording.
+next 10 ms block, or before it moves if it is still planning; ``emergency_stop`` zeroes
+the outputs at once through a channel of its own and aborts the trial; both keep the
+recording.
+
+The emergency stop never waits: it takes only ``_estop_lock``, which guards two
+assignments and is never held across I/O, so it can be called from the event loop, a
+signal handler or any thread, whatever else is happening.
 """
 
 from __future__ import annotations
@@ -26,11 +31,11 @@ from vgc_core.loop import TrialResult
 from vgc_core.spec import TrialSpec
 
 from .errors import RobotProcessDied, TrialConflict, UnknownTrial
-from .robot_process import RobotConfig, RobotProcess, TrialStarted
+from .robot import EstopAck, RobotProcess, TrialStarted
 from .settings import Settings
 from .telemetry import TelemetryHub
 
-__all__ = ["Trial", "TrialManager"]
+__all__ = ["Trial", "TrialManager", "EstopReceipt"]
 
 ACTIVE = ("planning", "running", "stopping")
 
@@ -47,6 +52,8 @@ class Trial:
     recording: str | None = None
     steps_total: int = 0
     steps_done: int = 0
+    message: str | None = None
+    """What the last command did to it (e.g. a stop during planning), for the response."""
     done: threading.Event = field(default_factory=threading.Event, repr=False)
 
     @property
@@ -62,7 +69,19 @@ class Trial:
             "spec": self.spec.to_dict(),
             "recording": self.recording,
             "result": _result_dict(self.result),
+            "message": self.message,
         }
+
+
+@dataclass(frozen=True)
+class EstopReceipt:
+    """An emergency stop as sent: its number, the trial it applies to, and whether the
+    channel took it (False: the robot process was killed instead)."""
+
+    seq: int
+    trial: Trial | None
+    sent: bool
+    requested_ns: int
 
 
 def _result_dict(result: TrialResult | None) -> dict[str, object] | None:
@@ -82,20 +101,27 @@ class TrialManager:
     def __init__(self, settings: Settings, hub: TelemetryHub) -> None:
         self.settings = settings
         self.hub = hub
-        config = RobotConfig(
-            backend=settings.backend, serial_port=settings.serial_port,
-            watchdog_ms=settings.watchdog_ms, reply_timeout_ms=settings.reply_timeout_ms,
-            rod_speed_limit=settings.rod_speed_limit, recordings=settings.recordings,
-            plant=settings.plant, dynamics=settings.dynamics,
-        )  # fmt: skip
-        self.robot = RobotProcess(config, self._on_block, self._on_finished)
+        self.robot = RobotProcess(settings, self._on_block, self._on_finished)
         self._lock = threading.Lock()
+        """Guards starting (one trial at a time) and the trial table."""
+        self._estop_lock = threading.Lock()
+        """Guards ``_current`` against the emergency stop's count; never held across I/O."""
+        self._estop_count = 0
         self._trials: dict[str, Trial] = {}
         self._ids = itertools.count(1)
         self._current: Trial | None = None
         self._newest_config: np.ndarray | None = None
         self.scene = None
         """The 3-D scene (ArmScene), set by the app when it runs one."""
+
+    # -- lifecycle -----------------------------------------------------------------
+    def open(self) -> None:
+        """Start the robot process (the app's lifespan calls this)."""
+        self.robot.start()
+
+    def shutdown(self) -> None:
+        """Abort a running trial (its recording is finished), wait, end the robot process."""
+        self.robot.close()
 
     # -- queries -------------------------------------------------------------------
     @property
@@ -137,10 +163,12 @@ class TrialManager:
                 raise TrialConflict(self.current.id)
             trial = Trial(id=f"t{next(self._ids)}-{int(time.time())}", spec=spec,
                           created_at=datetime.now(UTC).isoformat())  # fmt: skip
-            self._current = trial
             self._trials[trial.id] = trial
-            try:  # an emergency stop from now on reaches the child after this
-                reply = self.robot.start_trial(trial.id, spec, record)
+            with self._estop_lock:  # from here on an emergency stop applies to it
+                self._current = trial
+                estop_seq = self._estop_count
+            try:
+                reply = self.robot.start_trial(trial.id, spec, record, estop_seq)
             except Exception:
                 self._forget(trial)
                 raise
@@ -164,8 +192,9 @@ class TrialManager:
     def _forget(self, trial: Trial) -> None:
         with self._lock:
             self._trials.pop(trial.id, None)
-            if self._current is trial:
-                self._current = None
+            with self._estop_lock:
+                if self._current is trial:
+                    self._current = None
 
     def _on_block(self, trial_id: str, block: SampleBlock) -> None:
         trial = self._trials.get(trial_id)
@@ -179,8 +208,8 @@ class TrialManager:
 
     def _on_finished(self, trial_id: str, result: TrialResult | RobotProcessDied | None) -> None:
         trial = self._trials.get(trial_id)
-        if trial is None:
-            return
+        if trial is None or trial.done.is_set():
+            return  # reported once
         if not isinstance(result, TrialResult):  # the robot process died under it
             why = str(result) if result is not None else "the server is shutting down"
             result = TrialResult.rejected(why, trial.spec.build_controller(), {})
@@ -193,26 +222,48 @@ class TrialManager:
         self.hub.publish_status(trial.to_public())
 
     def stop(self, trial_id: str) -> Trial:
-        """End the trial at the next block (status 'stopped')."""
+        """End the trial at its next block, or before it moves if it is still planning
+        (status 'stopping', then 'stopped'); the trial's ``message`` says which."""
         trial = self.get(trial_id)
-        if trial.status == "running":
-            trial.status = "stopping"
-            self.robot.stop()
+        with self._lock:
+            status = trial.status
+            if status in ("planning", "running"):
+                trial.status = "stopping"
+        if status == "planning":
+            trial.message = "stop requested while planning: the trial ends before it moves"
+        elif status == "running":
+            trial.message = "stop requested: the trial ends at its next 10 ms block"
+        elif status == "stopping":
+            trial.message = "already stopping"
+        else:
+            trial.message = f"the trial had already ended ({status}): nothing to stop"
+        if status in ("planning", "running"):
+            self.robot.stop(trial.id)
             self.hub.publish_status(trial.to_public())
         return trial
 
-    def emergency_stop(self) -> Trial | None:
-        """Zero the motor outputs now and abort the running trial, if any."""
-        with self._lock:
+    def emergency_stop(self, reason: str = "emergency stop") -> EstopReceipt:
+        """Zero the motor outputs now and abort the trial (planning included). Never
+        blocks; ``estop_ack`` tells when the robot process has done it."""
+        requested = time.monotonic_ns()
+        with self._estop_lock:
+            self._estop_count += 1
+            seq = self._estop_count
             trial = self.current
-            self.robot.emergency_stop()  # planning included: the trial then never moves
-        return trial
+        sent = self.robot.emergency_stop(seq, reason)
+        if not sent:
+            self.robot.kill()  # stuck or gone: its port closes, the board's watchdog stops
+        return EstopReceipt(seq, trial, sent, requested)
+
+    def estop_ack(self, seq: int) -> EstopAck | None:
+        """The robot process's acknowledgement of emergency stop ``seq``, if it came."""
+        return self.robot.estop_ack(seq)
+
+    def estop_unconfirmed(self) -> None:
+        """The robot process did not confirm an emergency stop in time: kill it."""
+        self.robot.kill()
 
     def wait(self, trial_id: str, timeout: float | None = None) -> Trial:
         trial = self.get(trial_id)
         trial.done.wait(timeout)
         return trial
-
-    def shutdown(self) -> None:
-        """Abort a running trial (its recording is finished), wait, end the robot process."""
-        self.robot.close()

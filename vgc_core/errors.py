@@ -15,7 +15,20 @@ __all__ = [
     "NotARecording",
     "RecordingWriteError",
     "UnknownRecording",
+    "excerpt",
 ]
+
+EXCERPT_CHARS = 80
+"""How much of a bad value a message shows: enough to find it, never the whole input
+(a rejected list of 20,000 waypoints must not come back as a 2 MB error)."""
+
+
+def excerpt(value: object, limit: int = EXCERPT_CHARS) -> str:
+    """``repr(value)``, cut to ``limit`` characters with its length said when cut."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text):,} characters)"
 
 
 class VgcError(Exception):
@@ -46,7 +59,7 @@ class InvalidParameter(VgcError, ValueError):
         self.name = name
         self.value = value
         self.allowed = allowed
-        super().__init__(f"{name} = {value!r} is not allowed: expected {allowed}.")
+        super().__init__(f"{name} = {excerpt(value)} is not allowed: expected {allowed}.")
 
 
 class UnreachablePath(VgcError, ValueError):

@@ -42,6 +42,7 @@ __all__ = [
     "CirclePath",
     "SpiralPath",
     "WaypointPath",
+    "WAYPOINTS_MAX",
     "PATH_KINDS",
     "default_path",
     "min_jerk",
@@ -292,6 +293,12 @@ class SpiralPath:
         }
 
 
+WAYPOINTS_MAX = 20_000
+"""Most points a waypoint path may have (a CSV of them is about 0.6 MB; the server's
+request bodies are capped at 2 MB). Points are interpolated at the control rate, so a
+path needs far fewer points than steps."""
+
+
 @dataclass(frozen=True)
 class WaypointPath:
     """The user's points, visited in order with a stop at each one.
@@ -310,6 +317,10 @@ class WaypointPath:
         if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2:
             raise InvalidParameter(
                 "points_m", f"shape {pts.shape}", "at least 2 points [x, y, z] m"
+            )
+        if pts.shape[0] > WAYPOINTS_MAX:
+            raise InvalidParameter(
+                "points_m", f"{pts.shape[0]:,} points", f"at most {WAYPOINTS_MAX:,} points"
             )
         if not np.all(np.isfinite(pts)):
             bad = int(np.nonzero(~np.all(np.isfinite(pts), axis=1))[0][0])

@@ -50,8 +50,8 @@ export const ui = {
 
 async function emergencyStop() {
   try {
-    const trial = await api("POST", "/api/estop");
-    ui.notify(trial ? `Emergency stop: trial ${trial.id} aborted, outputs zeroed.` : "Emergency stop: outputs zeroed (no trial was running).", "info");
+    const stop = await api("POST", "/api/estop");
+    ui.notify(`Emergency stop: ${stop.message}.`, stop.outputs_zeroed ? "info" : "error");
   } catch (err) {
     ui.fail(err);
   }

@@ -9,9 +9,10 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 
-from vgc_core import InvalidParameter, velocity_sensitivity, workspace_map
+from vgc_core import InvalidParameter
 from vgc_core.recording import compare_recordings, comparison_figure, resolve_recording
 
+from .. import jobs
 from ..errors import ErrorBody
 from ..models import SensitivityPublic, WorkspacePublic
 
@@ -59,31 +60,33 @@ def compare_csv(request: Request, a: str, b: str) -> Response:
 
 
 @router.get("/sensitivity", response_model=SensitivityPublic, responses=_ERR)
-def sensitivity(
+async def sensitivity(
     request: Request,
     config: Annotated[list[float], Query(description="alpha1, beta1, alpha2, beta2 in rad")],
     direction: str = "x",
 ) -> dict[str, object]:
     """Lambda (Eq. 8) at a configuration for a moving direction (x, y, z or dx,dy,dz)."""
-    s = velocity_sensitivity(request.app.state.manager.geometry, config, direction)
-    return {"config": config, "direction": s.direction.tolist(), "lambda": s.vector.tolist(),
-            "lambda_norm": s.norm}  # fmt: skip
+    geometry = request.app.state.manager.geometry
+    body = await request.app.state.work.run(jobs.sensitivity, geometry, config, direction)
+    return Response(body, media_type="application/json")
 
 
 @router.get("/workspace", response_model=WorkspacePublic, responses=_ERR)
-def workspace(
+async def workspace(
     request: Request,
     direction: str = "x",
     points: Annotated[int, Query(ge=2, le=41)] = 9,
     plane: Literal["xz", "yz", "all"] = "xz",
 ) -> dict[str, object]:
-    """|Lambda| over a grid of configurations (the paper's Fig. 3)."""
+    """|Lambda| over a grid of configurations (the paper's Fig. 3), computed in a worker
+    process (200,000 configurations take a second of compiled code)."""
     count = points**4 if plane == "all" else points**2
     if count > 200_000:
         raise InvalidParameter(
             "points", points, "at most 21 with plane=all (200,000 configurations)"
         )
-    m = workspace_map(request.app.state.manager.geometry, direction, points,
-                      plane=None if plane == "all" else plane)  # fmt: skip
-    return {"direction": m.direction.tolist(), "tips": m.tips.tolist(),
-            "lambda_norm": m.lambda_norm.tolist()}  # fmt: skip
+    geometry = request.app.state.manager.geometry
+    body = await request.app.state.work.run(
+        jobs.workspace, geometry, direction, points, None if plane == "all" else plane
+    )
+    return Response(body, media_type="application/json")

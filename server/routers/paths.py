@@ -3,23 +3,23 @@ parsed with line-numbered errors, and a plan preview that refuses unreachable pa
 
 from __future__ import annotations
 
-import math
-
 from fastapi import APIRouter, Request
+from fastapi.responses import Response
 
-from vgc_core import InvalidParameter, plan_trial
+from vgc_core import InvalidParameter
 from vgc_core.controllers import GAIN_MAX
 from vgc_core.defaults import DEFAULT_DURATION_S, PAPER_GAINS
-from vgc_core.paths import PATH_KINDS, default_path, parse_waypoints_csv
+from vgc_core.paths import PATH_KINDS, WAYPOINTS_MAX, default_path
 from vgc_core.planning import DURATION_MAX_S, RATE_RANGE_HZ
 
+from .. import jobs
 from ..errors import ErrorBody
 from ..models import TrialCreate
 from .trials import spec_from
 
 router = APIRouter(prefix="/api", tags=["paths"])
-PREVIEW_POINTS = 1000
-CSV_MAX_BYTES = 5_000_000
+CSV_MAX_BYTES = 1_500_000
+"""A waypoints CSV (about 30,000 lines; the list itself is capped at WAYPOINTS_MAX)."""
 
 
 @router.get("/defaults")
@@ -42,6 +42,7 @@ def defaults() -> dict[str, object]:
             "duration_s": [0.0, DURATION_MAX_S],
             "gain": [0.0, GAIN_MAX],
             "csv_bytes": CSV_MAX_BYTES,
+            "waypoints": WAYPOINTS_MAX,
         },  # fmt: skip
     }
 
@@ -54,24 +55,21 @@ async def parse_waypoints(request: Request) -> dict[str, object]:
     trial; a bad file gets the line and what was wrong."""
     body = await request.body()
     if len(body) > CSV_MAX_BYTES:
-        raise InvalidParameter("waypoints", f"{len(body)} bytes", f"at most {CSV_MAX_BYTES} bytes")
-    path = parse_waypoints_csv(body.decode("utf-8", errors="replace"))
-    return {"points_m": [list(p) for p in path.points_m],
-            "times_s": None if path.times_s is None else list(path.times_s),
-            "count": len(path.points_m)}  # fmt: skip
+        raise InvalidParameter(
+            "waypoints", f"{len(body):,} bytes", f"at most {CSV_MAX_BYTES:,} bytes"
+        )
+    return _json(await request.app.state.work.run(jobs.parse_csv, body))
 
 
-@router.post("/plan", responses={422: {"model": ErrorBody}})
-def plan(body: TrialCreate, request: Request) -> dict[str, object]:
+@router.post("/plan", responses={422: {"model": ErrorBody}, 503: {"model": ErrorBody}})
+async def plan(body: TrialCreate, request: Request) -> Response:
     """Plan a trial without running it: the desired tip path (at most 1000 points), its
-    length and duration, or the reason it cannot run (unreachable, bad values)."""
+    length and duration, or the reason it cannot run (unreachable, bad values).
+    Planned in a worker process, so a long plan never delays the emergency stop."""
     spec = spec_from(body)
-    spec.build_controller()  # gains are checked too
-    plan = plan_trial(request.app.state.manager.geometry, spec.build_path(),
-                      spec.rate_hz, spec.duration)  # fmt: skip
-    stride = max(1, int(math.ceil(plan.steps / PREVIEW_POINTS)))
-    x = plan.x_desired
-    pts = [*x[::stride].tolist(), x[-1].tolist()]
-    length = float(sum(math.dist(a, b) for a, b in zip(pts, pts[1:], strict=False)))
-    return {"x_desired": pts, "duration_s": plan.duration_s, "steps": plan.steps,
-            "length_m": length, "start_config": plan.start_config.tolist()}  # fmt: skip
+    geometry = request.app.state.manager.geometry
+    return _json(await request.app.state.work.run(jobs.plan_preview, geometry, spec))
+
+
+def _json(body: bytes) -> Response:
+    return Response(body, media_type="application/json")

@@ -6,14 +6,13 @@ import math
 from typing import Annotated
 
 import numpy as np
-from fastapi import APIRouter, Depends, Query, Request
+from fastapi import APIRouter, Query, Request
 from fastapi.responses import FileResponse
 
 from vgc_core.recording import Recording, list_recordings, resolve_recording, trial_series
 
 from ..errors import ErrorBody, TrialConflict
 from ..models import RecordingPublic
-from ..security import require_token
 
 router = APIRouter(prefix="/api/recordings", tags=["recordings"])
 _404 = {404: {"model": ErrorBody, "description": "no such recording, or an unsafe name"}}
@@ -75,9 +74,7 @@ def download(name: str, request: Request) -> FileResponse:
 _DELETE_ERRORS = {**_404, 409: {"model": ErrorBody}, 401: {"model": ErrorBody}}
 
 
-@router.delete(
-    "/{name}", status_code=204, dependencies=[Depends(require_token)], responses=_DELETE_ERRORS
-)
+@router.delete("/{name}", status_code=204, responses=_DELETE_ERRORS)
 def delete(name: str, request: Request) -> None:
     """Delete a recording (not the one of the running trial)."""
     path = resolve_recording(request.app.state.settings.recordings, name)

@@ -7,8 +7,6 @@ import contextlib
 
 from fastapi import APIRouter, WebSocket
 
-from ..security import origin_allowed
-
 router = APIRouter(tags=["telemetry"])
 
 
@@ -18,9 +16,6 @@ async def telemetry(websocket: WebSocket, rate: float = 30.0) -> None:
     {"type": "sample", t, x_desired, x_actual, error_m, config, lambda_norm, kp, kd, S}
     at ``rate`` Hz (at most 100) while a trial runs. A viewer that cannot keep up is
     disconnected (close code 1013) rather than slowing the loop."""
-    if not origin_allowed(websocket):
-        await websocket.close(code=1008, reason="origin not allowed")
-        return
     if not 0.1 <= rate <= 1000:
         await websocket.close(code=1008, reason="rate must be from 0.1 to 100 Hz")
         return

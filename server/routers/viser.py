@@ -3,8 +3,8 @@
 viser serves only at "/" on its own loopback port, and its page derives the WebSocket
 address from its own URL, so the page served at /viser/ connects to /viser. This relay
 echoes the ``viser-v<version>`` subprotocol (viser closes with 1002 on a version
-mismatch) and forwards frames and close codes both ways. The origin check of the
-telemetry socket applies here too.
+mismatch) and forwards frames and close codes both ways. The Host and Origin checks of
+``security.Guard`` apply to it as to every socket.
 """
 
 from __future__ import annotations
@@ -17,8 +17,6 @@ import viser
 import websockets
 from fastapi import APIRouter, WebSocket
 from fastapi.responses import FileResponse, RedirectResponse
-
-from ..security import origin_allowed
 
 router = APIRouter(include_in_schema=False)
 INDEX = Path(viser.__file__).parent / "client" / "build" / "index.html"
@@ -36,9 +34,6 @@ def viser_page() -> FileResponse:
 
 
 async def _relay(websocket: WebSocket) -> None:
-    if not origin_allowed(websocket):
-        await websocket.close(code=1008, reason="origin not allowed")
-        return
     offered = websocket.scope.get("subprotocols", [])
     chosen = next((p for p in offered if p.startswith("viser-v")), None)
     port = websocket.app.state.scene.port

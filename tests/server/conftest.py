@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 import subprocess
 import sys
@@ -38,7 +39,8 @@ class Server:
         return httpx.Client(base_url=self.url, headers=headers, timeout=30)
 
 
-def start_server(tmp_path: Path, *extra: str) -> Server:
+def start_server(tmp_path: Path, *extra: str, env: dict[str, str] | None = None) -> Server:
+    """``vgc serve`` with ``extra`` options (and ``env`` added to the environment)."""
     port = free_port()
     recordings = tmp_path / "recordings"
     log = open(tmp_path / f"serve-{port}.log", "w")  # noqa: SIM115 - read by the error path
@@ -46,6 +48,7 @@ def start_server(tmp_path: Path, *extra: str) -> Server:
         [sys.executable, "-m", "vgc_cli", "serve", "--port", str(port), "--recordings",
          str(recordings), *extra],
         stdout=log, stderr=subprocess.STDOUT, text=True,
+        env=None if env is None else {**os.environ, **env},
     )  # fmt: skip
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 60

@@ -64,11 +64,13 @@ def test_emergency_stop_mid_trial_aborts_and_keeps_the_recording(server):
         trial = c.post("/api/trials", json={"path": {"kind": "spiral"}, "duration_s": 10}).json()
         time.sleep(0.5)
         r = c.post("/api/estop")
-        assert r.status_code == 200 and r.json()["id"] == trial["id"]
+        assert r.status_code == 200 and r.json()["trial"]["id"] == trial["id"]
+        assert r.json()["outputs_zeroed"] is True
+        assert r.json()["requested_ns"] <= r.json()["received_ns"] <= r.json()["zeroed_ns"]
         done = wait_status(c, trial["id"])
         assert done["status"] == "aborted" and done["result"]["reason"] == "emergency stop"
         assert 0 < done["result"]["steps"] < 10_000
-        assert c.post("/api/estop").json() is None  # nothing running: still fine
+        assert c.post("/api/estop").json()["trial"] is None  # nothing running: still fine
     rec = Recording.open(server.recordings / trial["recording"])
     assert rec.status == "aborted" and len(rec.state()) == done["result"]["steps"]
 
@@ -129,7 +131,7 @@ def test_compare_sensitivity_and_workspace(server):
 
 
 def test_token_rules(tmp_path):
-    server = start_server(tmp_path, "--token", "s3cret-token")
+    server = start_server(tmp_path, env={"VGC_TOKEN": "s3cret-token"})
     try:
         with server.client() as anon, server.client("s3cret-token") as auth:
             r = anon.post("/api/trials", json={"duration_s": 0.5})
@@ -138,6 +140,8 @@ def test_token_rules(tmp_path):
             assert wrong == 401
             assert anon.get("/api/trials").status_code == 200  # read-only views are open
             assert anon.get("/api/recordings").status_code == 200
+            # Every request but reads needs it, heavy read-only computations included.
+            assert anon.post("/api/plan", json={}).status_code == 401
             t = auth.post("/api/trials", json={"duration_s": 0.5})
             assert t.status_code == 201
             assert anon.post("/api/estop").status_code == 200  # never refused

@@ -27,7 +27,8 @@ def test_health_robot_and_sensitivity_through_the_client(server):
             lab.sensitivity([0, 0, 0, 0], "w")
         assert bad.value.status == 422 and bad.value.code == "invalid_parameter"
         assert "direction" in bad.value.message
-        assert lab.estop() is None  # nothing running
+        stop = lab.estop()  # nothing running: the outputs are zeroed all the same
+        assert stop["trial"] is None and stop["outputs_zeroed"] is True
     assert lab._http.is_closed  # the context manager closed the connection pool
 
 
@@ -76,7 +77,7 @@ def test_wait_times_out_while_the_trial_runs_on(server):
         with pytest.raises(TimeoutError):
             lab.wait(trial["id"], timeout=0.3)
         assert lab.trial(trial["id"])["status"] == "running"
-        assert lab.estop()["id"] == trial["id"]
+        assert lab.estop()["trial"]["id"] == trial["id"]
         done = lab.wait(trial["id"], timeout=30)
         assert done["status"] == "aborted" and done["result"]["reason"] == "emergency stop"
 

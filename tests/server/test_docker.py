@@ -19,6 +19,8 @@ import sys
 import tomllib
 from pathlib import Path
 
+import pytest
+
 from tests.server.conftest import free_port
 from vgc_cli.main import build_parser
 
@@ -197,17 +199,21 @@ def _run_command(tmp_path: Path, env_token: str | None) -> subprocess.CompletedP
                           capture_output=True, text=True, timeout=30)  # fmt: skip
 
 
-def test_the_command_runs_vgc_serve_with_the_token_from_vgc_token(tmp_path):
-    token = "s3cret  token * $(echo x) 'q'"  # one argument: no splitting, globbing
+def test_the_command_runs_vgc_serve_with_the_token_from_vgc_token(tmp_path, monkeypatch):
+    token = "s3cret  token * $(echo x) 'q'"  # never split, globbed or put on a command line
     out = _run_command(tmp_path, token)
     assert out.returncode == 0, out.stderr
     argv = json.loads(out.stdout)
     expected = ["serve", "--host", "0.0.0.0", "--port", "8000", "--recordings",
-                "/data/recordings", "--token", token]  # fmt: skip
-    assert argv == expected
+                "/data/recordings"]  # fmt: skip
+    assert argv == expected and token not in " ".join(argv)  # `ps` would show it
     args = build_parser().parse_args(argv)  # the flags are vgc serve's own
-    assert (args.command, args.host, args.port, args.token) == ("serve", "0.0.0.0", 8000, token)
+    assert (args.command, args.host, args.port) == ("serve", "0.0.0.0", 8000)
     assert args.recordings == one(STEPS, "VOLUME").strip('[]"')
+    from vgc_cli.serve import _token
+
+    monkeypatch.setenv("VGC_TOKEN", token)
+    assert _token(args) == token  # vgc serve takes it from the environment
 
 
 def test_the_command_refuses_to_start_without_vgc_token(tmp_path):
@@ -226,7 +232,8 @@ def test_the_image_builds_where_a_docker_engine_answers():
     steps = [inst for inst, _ in STEPS]
     assert steps[0] == "FROM" and steps[-1] == "CMD" and "HEALTHCHECK" in steps
     if not engine:
-        return
+        pytest.skip("no Docker engine answers on this machine: the image was not built "
+                    "(its files are checked by the other tests of this module)")  # fmt: skip
     tag = "vgc-lab:test"
     build = subprocess.run([docker, "build", "-f", str(DOCKER / "Dockerfile"), "-t", tag,
                             str(ROOT)], capture_output=True, text=True, timeout=1800)  # fmt: skip
@@ -276,7 +283,7 @@ def test_compose_has_the_serial_device_passthrough_commented_out():
 
 
 def test_compose_lets_the_robot_process_ask_for_real_time_scheduling():
-    # server/robot_process.py asks for SCHED_FIFO priority 10; a non-root user may
+    # server/robot/child.py asks for SCHED_FIFO priority 10; a non-root user may
     # only if RLIMIT_RTPRIO allows it.
     assert int(_service()["ulimits"]["rtprio"]) >= 10
     assert one(STEPS, "USER") not in ("root", "0")

@@ -41,8 +41,10 @@ def test_csv_waypoints_parse_or_say_which_line_is_wrong(server):
                             ("t,x,y,z\n1,0,0,0.86\n0,0.01,0,0.86\n", "increase")):  # fmt: skip
             r = c.post("/api/waypoints/parse", content=text)
             assert r.status_code == 422 and words in r.json()["message"], (text, r.json())
-        big = c.post("/api/waypoints/parse", content="x,y,z\n" + "0,0,0.86\n" * 700_000)
-        assert big.status_code == 422 and "at most 5000000 bytes" in big.json()["message"]
+        big = c.post("/api/waypoints/parse", content="x,y,z\n" + "0,0,0.86\n" * 190_000)
+        assert big.status_code == 422 and "at most 1,500,000 bytes" in big.json()["message"]
+        huge = c.post("/api/waypoints/parse", content="x,y,z\n" + "0,0,0.86\n" * 700_000)
+        assert huge.status_code == 413 and "at most 2,000,000 bytes" in huge.json()["message"]
 
 
 def test_plan_preview_draws_the_path_or_refuses_it_before_anything_moves(server):

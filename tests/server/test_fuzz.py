@@ -242,7 +242,8 @@ def test_post_trials_never_500_and_no_trial_outlives_its_example(target, body):
         assert trial["status"] == "running" and trial["id"]
         stop = target.http.post("/api/estop")
         check(target, stop)
-        assert stop.json() is None or stop.json()["id"] == trial["id"]
+        aborted = stop.json()["trial"]
+        assert aborted is None or aborted["id"] == trial["id"]
         assert wait_status(target.http, trial["id"], timeout=30)["status"] in DONE
         assert target.http.get("/api/robot").json()["state"] == "idle"
     else:

@@ -74,7 +74,7 @@ def test_during_a_trial_only_the_loop_and_commands_run_first(server):
         assert wait_status(c, trial["id"])["status"] == "completed"
     top = [p for p in policies.values() if p == (os.SCHED_FIFO, FIFO_PRIORITY)]
     mid = [p for p in policies.values() if p == (os.SCHED_FIFO, BACKGROUND_FIFO_PRIORITY)]
-    assert len(top) == 2, policies  # the command thread and the control loop
+    assert len(top) == 3, policies  # the command and emergency-stop threads, the loop
     assert len(mid) == 2, policies  # the recorder's writer and the sender of blocks
     others = set(policies.values()) - {(os.SCHED_FIFO, FIFO_PRIORITY),
                                        (os.SCHED_FIFO, BACKGROUND_FIFO_PRIORITY)}  # fmt: skip

@@ -114,23 +114,25 @@ def test_planning_errors_come_back_as_4xx_from_the_robot_process(server):
 def test_many_readers_of_the_robot_state_share_one_request(tmp_path):
     from concurrent.futures import ThreadPoolExecutor
 
-    from server.robot_process import RobotConfig, RobotProcess
+    from server.robot import RobotProcess
+    from server.settings import Settings
 
-    robot = RobotProcess(RobotConfig(recordings=tmp_path), lambda *a: None, lambda *a: None)
+    robot = RobotProcess(Settings(recordings=tmp_path), lambda *a: None, lambda *a: None)
     try:
         robot.ensure_ready()
         first = robot.describe(max_age_s=0)
-        before = next(robot._ids)
+        ids = robot._child._ids
+        before = next(ids)
         with ThreadPoolExecutor(50) as pool:
             answers = list(pool.map(lambda _: robot.describe(max_age_s=10), range(200)))
-        asked = next(robot._ids) - before - 1
+        asked = next(ids) - before - 1
         assert asked == 0 and all(a == first for a in answers)  # the cached answer
         robot.describe(max_age_s=0)
-        assert next(robot._ids) - before - 2 == 1  # a stale cache asks the child again
+        assert next(ids) - before - 2 == 1  # a stale cache asks the child again
         assert first["process"]["pid"] == robot.pid and first["config"] == [0.0] * 4
     finally:
         robot.close()
-    assert not robot._process.is_alive()
+    assert not robot._child.process.is_alive()
 
 
 def test_serve_runs_a_chosen_simulated_plant(tmp_path):

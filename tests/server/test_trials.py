@@ -51,7 +51,8 @@ def test_emergency_stop_during_planning_keeps_the_robot_still(tmp_path):
     while manager.current is None:
         pass
     assert manager.current.status == "planning"
-    assert manager.emergency_stop() is manager.current
+    receipt = manager.emergency_stop()
+    assert receipt.trial is manager.current and receipt.sent
     worker.join(120)
     trial = manager.wait(started[0].id, 60)
     assert trial.status == "aborted" and trial.result.reason == "emergency stop"

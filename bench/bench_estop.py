@@ -1,0 +1,160 @@
+"""Emergency-stop latency under load: the safety issue's target, measured.
+
+For each load (idle, the six loads of tests/server/loads.py, a respawn storm), a fresh
+30 s circle trial runs on a real `vgc serve`, the load runs in a process of its own,
+and a bare client presses the emergency stop on a new connection. Printed per load,
+p50 / p99 / max in ms of:
+
+* ``zeroed`` — connection started -> the robot process had zeroed the outputs (the
+  robot process's own CLOCK_MONOTONIC timestamp, in the answer);
+* ``answer`` — connection started -> the full answer received;
+* ``last sample`` — the request -> the trial's last recorded sample (wall clock; the
+  recording must stop no later than the outputs).
+
+Target (issue 12): p99 <= 100 ms under every load on this 2-core machine, and the last
+recorded sample no later than 100 ms after the request.
+
+    python bench/bench_estop.py [--stops 10] [--kinds idle,"workspace maps"]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import httpx
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from tests.server.conftest import start_server, stop_server, wait_status  # noqa: E402
+from tests.server.loads import LOAD_KINDS, estop_raw  # noqa: E402
+from vgc_core.recording import Recording  # noqa: E402
+
+TARGET_MS = 100.0
+
+
+def _pct(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(round(q / 100 * (len(ordered) - 1))))]
+
+
+def _row(name: str, values: list[float]) -> str:
+    return (f"{name:>11} p50 {statistics.median(values):7.1f}  p99 {_pct(values, 99):7.1f}  "
+            f"max {max(values):7.1f} ms")  # fmt: skip
+
+
+def _one_stop(server, c: httpx.Client) -> tuple[float, float, float]:
+    trial = c.post("/api/trials", json={"path": {"kind": "circle"}, "duration_s": 30}).json()
+    time.sleep(0.5)
+    wall = time.time_ns()
+    sent, answer, answered = estop_raw(server.port)
+    done = wait_status(c, trial["id"], timeout=60)
+    assert done["status"] == "aborted", done
+    with Recording.open(server.recordings / trial["recording"]) as rec:
+        t0 = int(rec.metadata["start_time_ns"])
+        last = float(rec.state().t[-1]) if done["result"]["steps"] else 0.0
+    zeroed = (answer["zeroed_ns"] - sent) / 1e6 if answer["outputs_zeroed"] else float("inf")
+    return zeroed, (answered - sent) / 1e6, (t0 + last * 1e9 - wall) / 1e6
+
+
+def _storm(server, stop: threading.Event) -> None:
+    """Kill the robot process again and again while clients hammer what respawns it."""
+
+    def hammer() -> None:
+        with httpx.Client(base_url=server.url, timeout=60) as c:
+            while not stop.is_set():
+                try:
+                    c.get("/api/robot")
+                except httpx.HTTPError:
+                    time.sleep(0.01)
+
+    threads = [threading.Thread(target=hammer, daemon=True) for _ in range(16)]
+    for t in threads:
+        t.start()
+    while not stop.wait(3.0):
+        try:
+            pid = httpx.get(server.url + "/api/robot", timeout=30).json()["robot_process"]["pid"]
+            os.kill(pid, signal.SIGKILL)
+        except (httpx.HTTPError, OSError, KeyError):
+            pass
+    for t in threads:
+        t.join(30)
+
+
+def measure(server, kind: str, stops: int) -> tuple[list[float], list[float], list[float]]:
+    load = None
+    stop = threading.Event()
+    storm = None
+    if kind == "respawn storm":
+        storm = threading.Thread(target=_storm, args=(server, stop), daemon=True)
+        storm.start()
+    elif kind != "idle":
+        load = subprocess.Popen([sys.executable, "-m", "tests.server.loads", server.url, kind,
+                                 "3600"], cwd=ROOT)  # fmt: skip
+        time.sleep(2.0)
+    zeroed, answered, last = [], [], []
+    try:
+        with httpx.Client(base_url=server.url, timeout=120) as c:
+            for _ in range(stops):
+                try:
+                    z, a, s = _one_stop(server, c)
+                except (AssertionError, httpx.HTTPError, KeyError) as err:
+                    if kind != "respawn storm":
+                        raise
+                    print(f"  (a stop lost to the storm: {err})", flush=True)
+                    continue
+                zeroed.append(z)
+                answered.append(a)
+                last.append(s)
+    finally:
+        stop.set()
+        if load is not None:
+            load.kill()
+            load.wait()
+        if storm is not None:
+            storm.join(60)
+    return zeroed, answered, last
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--stops", type=int, default=10, help="emergency stops per load")
+    p.add_argument("--kinds", default="", help="comma-separated subset of the loads")
+    args = p.parse_args()
+    kinds = ["idle", *LOAD_KINDS, "respawn storm"]
+    if args.kinds:
+        kinds = [k for k in kinds if k in args.kinds.split(",")]
+    print(f"bench_estop: {os.cpu_count()} cores, {args.stops} stops per load, target p99 "
+          f"<= {TARGET_MS:.0f} ms", flush=True)  # fmt: skip
+    worst = 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        server = start_server(Path(tmp))
+        try:
+            for kind in kinds:
+                zeroed, answered, last = measure(server, kind, args.stops)
+                if not zeroed:
+                    print(f"{kind}: no stop measured")
+                    continue
+                worst = max(worst, _pct(zeroed, 99), _pct(last, 99))
+                print(f"{kind}:", flush=True)
+                for name, values in (("zeroed", zeroed), ("answer", answered),
+                                     ("last sample", last)):  # fmt: skip
+                    print(_row(name, values), flush=True)
+        finally:
+            stop_server(server)
+    verdict = "met" if worst <= TARGET_MS else "NOT met"
+    print(f"worst p99 {worst:.1f} ms: target {verdict}")
+    return 0 if worst <= TARGET_MS else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
