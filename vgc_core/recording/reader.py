@@ -4,26 +4,37 @@ A complete file is read through its MCAP summary and indexes (``mcap``'s seeking
 reader), so opening and seeking cost the same for a short or a 30-minute trial. A file
 without a summary (the writer was killed) or with damage is read by a linear scan of
 its records that keeps every complete, intact chunk and skips a damaged one; such a
-recording is marked ``incomplete`` and says where and why. ``recover`` rewrites what
-can be read into a new, fully indexed file and never touches the original.
+recording is marked ``incomplete`` and says where and why. That scan decompresses the
+chunks only when messages are first asked for: a summary, the metadata and the
+attachments lie outside them, so listing a folder of cut-short files stays cheap.
+``recover`` rewrites what can be read into a new, fully indexed file and never touches
+the original.
+
+Files are hostile input (see ``names``): a recording is opened once, and everything
+after that (the magic, the CRC checks, the summary, a scan, the size) is read from
+that one descriptor, so a file renamed, replaced or deleted meanwhile cannot mix two
+files' contents. Every failure to read is NotARecording or UnknownRecording with a
+sentence that names the file, never its folder.
 """
 
 from __future__ import annotations
 
 import io
-import json
 import math
+import os
+import stat
 import struct
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 import orjson
 from mcap.data_stream import ReadDataStream
-from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.reader import make_reader
+from mcap.reader import SeekingReader
 from mcap.records import (
     Attachment,
     Channel,
@@ -38,17 +49,22 @@ from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from ..backends.base import SampleBlock
-from ..errors import NotARecording
+from ..errors import NotARecording, UnknownRecording
 from . import format as fmt
+from .checks import EndFacts, TrialFacts, parse_columns, parse_end, parse_trial
+from .integrity import MAGIC, data_problem, read_footer, remembered, summary_problem
+from .names import display_name, open_recording_file, resolve_recording
 
 __all__ = ["Recording", "RecordingSummary", "list_recordings", "recover"]
 
-MAGIC = b"\x89MCAP0\r\n"
 _STATE_VECTORS = {
     "x_desired": 3, "x_actual": 3, "rods_desired": 6, "rods_actual": 6, "voltage": 6,
     "config": 4, "lambda": 3,
 }  # fmt: skip
 _STATE_SCALARS = ("t", "lambda_norm", "kp", "ki", "kd", "S")
+_TEXT_LIMIT = 200
+"""Longest metadata text a summary repeats (a crafted file may hold megabytes)."""
+_COLUMNS_DAMAGED = "its columns.npz attachment"
 
 
 @dataclass(frozen=True)
@@ -64,11 +80,12 @@ class RecordingSummary:
     path_kind: str
     mean_S: float | None
     status: str
-    """completed, stopped, aborted, or incomplete (no clean end was written)."""
+    """completed, stopped, aborted, incomplete (no clean end was written, or damage was
+    found), or unreadable (listings only: not a recording that can be read)."""
     steps: int | None
     size_bytes: int
     problem: str | None = None
-    """For incomplete or damaged files: what was found."""
+    """For incomplete, damaged or unreadable files: what was found."""
 
     def to_dict(self) -> dict[str, object]:
         return dict(self.__dict__)
@@ -86,23 +103,37 @@ class _Scan:
     attachments: list[Attachment] = field(default_factory=list)
     footer: bool = False
     problems: list[str] = field(default_factory=list)
+    first_log_time: int = 0
     last_log_time: int = 0
+    kept_messages: bool = True
+    """False for a summary-only scan: chunks were not decompressed (their headers give
+    the times), so there are no messages, schemas or channels from inside them."""
+
+    def saw(self, start_ns: int, end_ns: int) -> None:
+        """Messages were found from start_ns to end_ns."""
+        if start_ns <= 0 or end_ns < start_ns:
+            return
+        self.first_log_time = min(self.first_log_time or start_ns, start_ns)
+        self.last_log_time = max(self.last_log_time, end_ns)
 
 
-def _check_magic(path: Path) -> None:
-    try:
-        with open(path, "rb") as f:
-            start = f.read(len(MAGIC))
-    except OSError as err:
-        raise NotARecording(f"cannot open {path}: {err.strerror or err}") from err
-    if start != MAGIC:
-        raise NotARecording(f"{path} is not an MCAP file (it does not start with the MCAP magic)")
+def _read_all(fd: int, size: int) -> bytes:
+    """The first ``size`` bytes of the open file (fewer if it was cut meanwhile)."""
+    parts, pos = [], 0
+    while pos < size:
+        block = os.pread(fd, min(size - pos, 1 << 24), pos)
+        if not block:
+            break
+        parts.append(block)
+        pos += len(block)
+    return b"".join(parts)
 
 
-def _scan(path: Path, keep_messages: bool = True) -> _Scan:
-    """Read every top-level record in order; stop at truncation, skip damaged chunks."""
-    scan = _Scan()
-    data = path.read_bytes()
+def _scan(data: bytes, keep_messages: bool = True) -> _Scan:
+    """Read every top-level record of the data section in order; stop at truncation or
+    at the end of the data section, skip damaged records and chunks. Without
+    ``keep_messages`` chunks are not decompressed (what a listing needs is outside them)."""
+    scan = _Scan(kept_messages=keep_messages)
     pos = len(MAGIC)
     end = len(data)
     while pos < end:
@@ -120,10 +151,10 @@ def _scan(path: Path, keep_messages: bool = True) -> _Scan:
         body = data[body_start : body_start + length]
         try:
             _take(scan, opcode, body, keep_messages, pos)
-        except (McapError, ValueError, struct.error, EOFError, UnicodeDecodeError) as err:
+        except Exception as err:  # noqa: BLE001 - mcap's parsers are not made for hostile bytes
             scan.problems.append(f"damaged record at byte {pos} skipped ({type(err).__name__})")
         pos = body_start + length
-        if opcode == Opcode.FOOTER:
+        if opcode in (Opcode.DATA_END, Opcode.FOOTER):  # the summary repeats what was read
             break
     return scan
 
@@ -141,17 +172,20 @@ def _take(scan: _Scan, opcode: int, body: bytes, keep: bool, pos: int) -> None:
     elif opcode == Opcode.METADATA:
         scan.metadata.append(Metadata.read(stream))
     elif opcode == Opcode.ATTACHMENT:
-        scan.attachments.append(Attachment.read(stream))
+        scan.attachments.append(_checked_attachment(body, Attachment.read(stream)))
     elif opcode == Opcode.MESSAGE:
         m = Message.read(stream, len(body))
-        scan.last_log_time = max(scan.last_log_time, m.log_time)
+        scan.saw(m.log_time, m.log_time)
         if keep:
             scan.messages.append(m)
     elif opcode == Opcode.CHUNK:
         chunk = Chunk.read(stream)
+        if not keep:
+            scan.saw(chunk.message_start_time, chunk.message_end_time)
+            return
         try:
             records = breakup_chunk(chunk, validate_crc=True)
-        except Exception as err:  # zstd errors have no common base class
+        except Exception as err:  # noqa: BLE001 - zstd errors have no common base class
             scan.problems.append(f"damaged chunk at byte {pos} skipped ({err.__class__.__name__})")
             return
         for r in records:
@@ -160,28 +194,59 @@ def _take(scan: _Scan, opcode: int, body: bytes, keep: bool, pos: int) -> None:
             elif isinstance(r, Channel):
                 scan.channels[r.id] = r
             elif isinstance(r, Message):
-                scan.last_log_time = max(scan.last_log_time, r.log_time)
-                if keep:
-                    scan.messages.append(r)
+                scan.saw(r.log_time, r.log_time)
+                scan.messages.append(r)
     elif opcode == Opcode.FOOTER:
         Footer.read(stream)
         scan.footer = True
 
 
-class Recording:
-    """One recording file, complete or not. Use ``Recording.open(path)``."""
+def _checked_attachment(body: bytes, attachment: Attachment) -> Attachment:
+    """``attachment`` if its CRC (the last 4 bytes of its record) holds, else ValueError."""
+    (crc,) = struct.unpack_from("<I", body, len(body) - 4)
+    if crc and zlib.crc32(memoryview(body)[:-4]) != crc:
+        raise ValueError(f"attachment {attachment.name!r} fails its CRC check")
+    return attachment
 
-    def __init__(self, path: Path) -> None:
+
+def _decode(data: bytes) -> dict | None:
+    """A JSON object message, or None for anything else."""
+    try:
+        msg = orjson.loads(data)
+    except orjson.JSONDecodeError:
+        return None
+    return msg if isinstance(msg, dict) else None
+
+
+def _short(text: str) -> str:
+    return text if len(text) <= _TEXT_LIMIT else text[: _TEXT_LIMIT - 3] + "..."
+
+
+class Recording:
+    """One recording file, complete or not. Use ``Recording.open(path)`` for a file a
+    person names, ``Recording.open_in(folder, name)`` for an entry of a recordings
+    folder (links refused)."""
+
+    def __init__(self, path: Path, name: str | None = None) -> None:
         self.path = Path(path)
+        self.name = name or self.path.name
+        """The file name every message uses."""
         self.metadata: dict[str, str] = {}
         self.end: dict[str, str] | None = None
         self.incomplete = False
         self.problems: list[str] = []
+        self.size_bytes = 0
+        """The file's size when it was opened (what was read)."""
+        self._facts: TrialFacts | None = None
+        self._end_facts: EndFacts | None = None
         self._scan: _Scan | None = None
         self._summary = None
+        self._footer = None
         self._topics: dict[str, int] = {}
-        self._file = None
-        self._reader = None
+        self._file: BinaryIO | None = None
+        self._reader: SeekingReader | None = None
+        self._columns_bad = False
+        """The columns.npz attachment was found damaged: read the messages instead."""
 
     def close(self) -> None:
         """Close the file handle kept for indexed reads (also done on garbage collection)."""
@@ -199,110 +264,194 @@ class Recording:
         self.close()
 
     @classmethod
-    def open(cls, path: Path | str) -> Recording:
-        """Open ``path``; refuses files that are not MCAP, not ours, or too new."""
-        rec = cls(Path(path))
-        _check_magic(rec.path)
-        summary = None
+    def open(cls, path: Path | str, *, verify: bool = False) -> Recording:
+        """Open ``path`` (links followed: a person named it); refuses files that are not
+        MCAP, not ours, or too new. ``verify`` checks the whole file's CRC (once per
+        version of the file) and the columns, so that the summary reports any damage."""
+        path = Path(path)
+        f, st = open_recording_file(path, path.name, follow=True)
+        return cls._load(path, path.name, f, st, verify)
+
+    @classmethod
+    def open_in(cls, folder: Path | str, name: str, *, verify: bool = False) -> Recording:
+        """Open recording ``name`` of the recordings ``folder``; the name must be a
+        recording name and the entry a regular file, never a link (``names``).
+        UnknownRecording when it is not there (404), NotARecording when it is not a
+        readable recording (422)."""
+        path = resolve_recording(Path(folder), name)
+        f, st = open_recording_file(path, name, follow=False)
+        return cls._load(path, name, f, st, verify)
+
+    @classmethod
+    def _load(
+        cls, path: Path, name: str, f: BinaryIO, st: os.stat_result, verify: bool
+    ) -> Recording:
+        rec = cls(path, name)
+        rec._file, rec.size_bytes = f, st.st_size
         try:
-            f = open(rec.path, "rb")  # noqa: SIM115 - kept open for indexed reads
-            reader = make_reader(f, validate_crcs=True)
-            summary = reader.get_summary()
-            if summary is not None:
-                metas = list(reader.iter_metadata())
-                rec._file, rec._reader = f, reader
-            else:
-                f.close()
-        except (McapError, ValueError, struct.error, EOFError, OSError):
-            f.close()
-            summary = None
-        if summary is None:
-            rec._scan = _scan(rec.path)
-            rec.incomplete = True
-            rec.problems = rec._scan.problems or ["the file has no summary (it was not closed)"]
-            metas = rec._scan.metadata
-            rec._topics = {c.topic: c.id for c in rec._scan.channels.values()}
-        else:
-            rec._summary = summary
-            rec._topics = {c.topic: c.id for c in summary.channels.values()}
-        for m in metas:
-            if m.name == "trial":
-                rec.metadata = dict(m.metadata)
-            elif m.name == "trial_end":
-                rec.end = dict(m.metadata)
-        rec._check_ours()
-        if rec.end is None:
-            rec.incomplete = True
+            rec._read(st, verify)
+        except BaseException:
+            rec.close()
+            raise
         return rec
 
-    def _check_ours(self) -> None:
-        if self.metadata.get("format") != fmt.FORMAT_NAME:
+    def _read(self, st: os.stat_result, verify: bool) -> None:
+        self._check_magic()
+        metas = self._open_indexed()
+        if metas is not None and verify:
+            for problem in remembered(st, lambda: self._verification(metas)):
+                if problem.startswith(_COLUMNS_DAMAGED):
+                    self._note(problem)
+                    self._columns_bad = True
+                elif self._scan is None:
+                    self._fall_back_to_scan(problem)
+            if self._scan is not None:
+                metas = None
+        if metas is None:
+            if self._scan is None:
+                self._fall_back_to_scan(None)
+            metas = self._scan.metadata
+        self._take_metadata(metas)
+
+    def _fd(self) -> int:
+        assert self._file is not None
+        return self._file.fileno()
+
+    def _check_magic(self) -> None:
+        if self.size_bytes == 0:
+            raise NotARecording(f"{self.name} is empty (0 bytes): not a recording")
+        if os.pread(self._fd(), len(MAGIC), 0) != MAGIC:
             raise NotARecording(
-                f"{self.path} is an MCAP file but not a vgc-lab recording (no 'trial' metadata "
-                f"with format {fmt.FORMAT_NAME})"
+                f"{self.name} is not an MCAP file (it does not start with the MCAP magic)"
             )
-        version = int(self.metadata.get("format_version", "0"))
-        if version > fmt.FORMAT_VERSION:
-            raise NotARecording(
-                f"{self.path} has recording format {version}; this vgc-lab reads up to "
-                f"format {fmt.FORMAT_VERSION}: upgrade vgc-lab"
-            )
+
+    def _open_indexed(self) -> list[Metadata] | None:
+        """The metadata records through the summary, or None (then the file is scanned
+        and the reason is a problem)."""
+        footer = read_footer(self._fd(), self.size_bytes)
+        if footer is None or footer.summary_start == 0:
+            return None
+        bad = summary_problem(self._fd(), self.size_bytes, footer)
+        if bad is not None:
+            self._fall_back_to_scan(bad)
+            return None
+        try:
+            self._file.seek(0)
+            reader = SeekingReader(self._file, validate_crcs=True,
+                                   record_size_limit=self.size_bytes)  # fmt: skip
+            summary = reader.get_summary()
+            metas = list(reader.iter_metadata()) if summary is not None else None
+        except Exception as err:  # noqa: BLE001 - mcap's parsers are not made for hostile bytes
+            self._fall_back_to_scan(f"its summary cannot be read ({type(err).__name__})")
+            return None
+        if metas is None:
+            return None
+        self._summary, self._reader, self._footer = summary, reader, footer
+        self._topics = {c.topic: c.id for c in summary.channels.values()}
+        return metas
+
+    def _verification(self, metas: list[Metadata]) -> list[str]:
+        """Problems a full check finds: the data CRC, then the columns attachment."""
+        bad = data_problem(self._fd(), self._footer)
+        if bad is not None:
+            return [bad]
+        ends = [dict(m.metadata) for m in metas if m.name == "trial_end"]
+        data = self.attachment(fmt.COLUMNS_ATTACHMENT) if ends else None
+        if data is None:
+            return []
+        _, problem = parse_columns(data, parse_end(ends[-1], self.name)[0].steps)
+        return [f"{_COLUMNS_DAMAGED} {problem}"] if problem else []
+
+    def _take_metadata(self, metas: list[Metadata]) -> None:
+        for m in metas:
+            if m.name == "trial":
+                self.metadata = dict(m.metadata)
+            elif m.name == "trial_end":
+                self.end = dict(m.metadata)
+        self._facts = parse_trial(self.metadata, self.name)
+        if self.end is None:
+            if not self.problems:
+                self._note("it has no trial_end record: the trial did not end cleanly")
+            self.incomplete = True
+            return
+        self._end_facts, problems = parse_end(self.end, self.name)
+        self._note(*problems)
+
+    def _note(self, *problems: str) -> None:
+        """Record what was found wrong; a file with problems is incomplete."""
+        for problem in problems:
+            if problem not in self.problems:
+                self.problems.append(problem)
+            self.incomplete = True
 
     # -- what the file says ------------------------------------------------------
     @property
     def status(self) -> str:
-        return "incomplete" if self.end is None else self.end.get("status", "incomplete")
+        if self._end_facts is None or self.problems:
+            return "incomplete"
+        return self._end_facts.status
 
     @property
     def rate_hz(self) -> float:
-        return float(self.metadata["rate_hz"])
+        return self._facts.rate_hz
 
     @property
     def sample_period_s(self) -> float:
-        return float(self.metadata.get("sample_period_s", "0.01"))
+        return self._facts.sample_period_s
 
     def _time_range_ns(self) -> tuple[int, int]:
         if self._summary is not None and self._summary.statistics is not None:
             st = self._summary.statistics
             return st.message_start_time, st.message_end_time
-        times = [m.log_time for m in self._scan.messages] if self._scan else []
-        return (min(times), max(times)) if times else (0, 0)
+        if self._scan is not None:
+            return self._scan.first_log_time, self._scan.last_log_time
+        return 0, 0
 
     @property
     def duration_s(self) -> float | None:
-        if self.end is not None and self.end.get("duration_s"):
-            return float(self.end["duration_s"])
-        start, stop = self._time_range_ns()
+        if self._end_facts is not None and self._end_facts.duration_s is not None:
+            return self._end_facts.duration_s
+        _start, stop = self._time_range_ns()
         if stop == 0:
             return None
-        return (stop - int(self.metadata["start_time_ns"])) / 1e9 + 1.0 / self.rate_hz
+        return (stop - self._facts.start_time_ns) / 1e9 + 1.0 / self.rate_hz
 
     def summary(self) -> RecordingSummary:
-        mean_s = self.end.get("mean_S") if self.end else None
-        steps = self.end.get("steps") if self.end else None
+        end = self._end_facts
         return RecordingSummary(
-            name=self.path.name,
-            path=str(self.path),
-            start_time=self.metadata.get("start_time", ""),
+            name=self.name,
+            path=display_name(str(self.path)),
+            start_time=_short(self.metadata.get("start_time", "")),
             duration_s=self.duration_s,
-            backend=self.metadata.get("backend", ""),
-            controller=self.metadata.get("controller", ""),
-            path_kind=self.metadata.get("path_kind", ""),
-            mean_S=float(mean_s) if mean_s else None,
+            backend=_short(self.metadata.get("backend", "")),
+            controller=_short(self.metadata.get("controller", "")),
+            path_kind=_short(self.metadata.get("path_kind", "")),
+            mean_S=end.mean_S if end else None,
             status=self.status,
-            steps=int(steps) if steps else None,
-            size_bytes=self.path.stat().st_size,
+            steps=end.steps if end else None,
+            size_bytes=self.size_bytes,
             problem="; ".join(self.problems) if self.problems else None,
         )
 
     def attachment(self, name: str) -> bytes | None:
         """The bytes of attachment ``name`` (e.g. 'path.json'), or None."""
-        if self._scan is not None:
-            found = [a for a in self._scan.attachments if a.name == name]
-            return found[0].data if found else None
-        for a in self._reader.iter_attachments():
-            if a.name == name:
-                return a.data
+        if self._scan is None:
+            try:
+                return self._indexed_attachment(name)
+            except Exception as err:  # noqa: BLE001 - a damaged index or record: scan
+                self._fall_back_to_scan(f"reading the attachments failed ({type(err).__name__})")
+        found = [a for a in self._scan.attachments if a.name == name]
+        return found[0].data if found else None
+
+    def _indexed_attachment(self, name: str) -> bytes | None:
+        for index in self._summary.attachment_indexes:
+            if index.name != name:
+                continue
+            record = os.pread(self._fd(), index.length, index.offset)
+            if len(record) != index.length or record[0] != Opcode.ATTACHMENT:
+                raise ValueError("the attachment index points at something else")
+            body = record[9:]
+            return _checked_attachment(body, Attachment.read(ReadDataStream(io.BytesIO(body)))).data
         return None
 
     # -- messages ----------------------------------------------------------------
@@ -313,51 +462,90 @@ class Recording:
 
         Complete files are read through the index: only chunks overlapping the range are
         decompressed, so a seek costs the same anywhere in any length of recording.
+        Messages that are not JSON objects are skipped (and noted as a problem).
         """
-        t0 = int(self.metadata["start_time_ns"])
+        t0 = self._facts.start_time_ns
         start_ns = None if start_s is None else t0 + int(round(start_s * 1e9))
         end_ns = None if end_s is None else t0 + int(round(end_s * 1e9))
         if self._scan is not None:
-            cid = self._topics.get(topic)
-            for m in self._scan.messages:
-                if m.channel_id != cid:
-                    continue
-                if (start_ns is None or m.log_time >= start_ns) and (
-                    end_ns is None or m.log_time < end_ns
-                ):
-                    yield (m.log_time - t0) / 1e9, orjson.loads(m.data)
+            yield from self._scanned_messages(topic, start_ns, end_ns)
             return
         last = -1
         try:
             for _schema, _channel, m in self._reader.iter_messages(
                 topics=[topic], starting_at=start_ns, ending_before=end_ns, log_time_order=True
             ):
-                msg = orjson.loads(m.data)
+                msg = self._message(m)
                 last = m.log_time
-                yield (m.log_time - t0) / 1e9, msg
-        except Exception as err:  # a damaged chunk in an indexed file: scan the rest
-            self._fall_back_to_scan(f"reading through the index failed ({type(err).__name__})")
-            for t, msg in self.messages(topic, start_s, end_s):
-                if t0 + int(round(t * 1e9)) > last:
-                    yield t, msg
+                if msg is not None:
+                    yield (m.log_time - t0) / 1e9, msg
+        except Exception as err:  # noqa: BLE001 - a damaged chunk in an indexed file: scan the rest
+            self._fall_back_to_scan(
+                f"reading through the index failed ({type(err).__name__})", messages=True
+            )
+            for m_t, msg in self._scanned_messages(topic, start_ns, end_ns):
+                if t0 + int(round(m_t * 1e9)) > last:
+                    yield m_t, msg
 
-    def _fall_back_to_scan(self, why: str) -> None:
-        self.close()
-        self._scan = _scan(self.path)
-        self.incomplete = True
-        self.problems = [why, *self._scan.problems]
+    def _scanned_messages(
+        self, topic: str, start_ns: int | None, end_ns: int | None
+    ) -> Iterator[tuple[float, dict]]:
+        self._scan_messages()
+        t0 = self._facts.start_time_ns
+        cid = self._topics.get(topic)
+        for m in self._scan.messages:
+            if m.channel_id != cid:
+                continue
+            if (start_ns is None or m.log_time >= start_ns) and (
+                end_ns is None or m.log_time < end_ns
+            ):
+                msg = self._message(m)
+                if msg is not None:
+                    yield (m.log_time - t0) / 1e9, msg
+
+    def _message(self, m: Message) -> dict | None:
+        msg = _decode(m.data)
+        if msg is None:
+            self._note("some messages are not JSON objects (skipped)")
+        return msg
+
+    def _fall_back_to_scan(self, why: str | None, messages: bool = False) -> None:
+        """Read the whole file linearly from the open descriptor. Chunks are only
+        decompressed with ``messages`` (a summary, the metadata and the attachments lie
+        outside them): ``_scan_messages`` does that when messages are first asked for,
+        and then releases the descriptor."""
+        data = _read_all(self._fd(), self.size_bytes)
+        self._scan = _scan(data, keep_messages=messages)
+        self._summary = self._reader = None
+        problems = [why] if why else []
+        problems += self._scan.problems
+        self._note(*(problems or ["the file has no summary (it was not closed)"]))
         self._topics = {c.topic: c.id for c in self._scan.channels.values()}
+        if messages:
+            self.close()
+
+    def _scan_messages(self) -> None:
+        """Make a summary-only scan a full one (the first time messages are needed)."""
+        if self._scan is not None and not self._scan.kept_messages:
+            self._fall_back_to_scan(None, messages=True)
 
     def columns(self) -> dict[str, np.ndarray]:
         """t, x_desired, x_actual, lambda_norm, kp, kd of every step as arrays.
 
         From the ``columns.npz`` attachment of a cleanly ended file (fast), else from
-        /control/state; both give the same numbers.
+        /control/state; both give the same numbers. A damaged attachment is a problem,
+        and the messages are read instead.
         """
-        data = self.attachment(fmt.COLUMNS_ATTACHMENT) if self.end is not None else None
+        data = None
+        if self.end is not None and not self._columns_bad:
+            data = self.attachment(fmt.COLUMNS_ATTACHMENT)
         if data is not None:
-            with np.load(io.BytesIO(data)) as npz:
-                return {k: npz[k] for k in fmt.COLUMNS}
+            steps = self._end_facts.steps if self._end_facts else None
+            cols, problem = parse_columns(data, steps)
+            if cols is not None:
+                return cols
+            self._note(f"{_COLUMNS_DAMAGED} {problem}")
+            self._columns_bad = True
         state = self.state()
         return {k: getattr(state, attr) for k, attr in fmt.COLUMNS.items()}
 
@@ -365,34 +553,99 @@ class Recording:
         """/control/state between start_s and end_s as numpy arrays: the same
         SampleBlock the control loop produced (S is NaN where it was undefined)."""
         rows = [msg for _t, msg in self.messages(fmt.TOPIC_STATE, start_s, end_s)]
+        try:
+            cols = _state_columns(rows)
+        except (KeyError, TypeError, ValueError) as err:
+            raise NotARecording(
+                f"{self.name} has /control/state messages that are not control steps "
+                f"({type(err).__name__})"
+            ) from None
         n = len(rows)
-        cols: dict[str, np.ndarray] = {}
-        for key, width in _STATE_VECTORS.items():
-            cols[key] = np.array([r[key] for r in rows], dtype=float).reshape(n, width)
-        for key in _STATE_SCALARS:
-            cols[key] = np.array([r.get(key, math.nan) for r in rows], dtype=float)
-        cols["lambda_vec"] = cols.pop("lambda")
         first = int(round(cols["t"][0] * self.rate_hz)) if n else 0
         return SampleBlock(first=first, **cols)
 
 
-def list_recordings(folder: Path | str) -> list[RecordingSummary]:
-    """Summaries of every readable recording in ``folder``, newest first.
+def _state_columns(rows: list[dict]) -> dict[str, np.ndarray]:
+    """The columns of a SampleBlock from decoded /control/state messages."""
+    n = len(rows)
+    cols: dict[str, np.ndarray] = {}
+    for key, width in _STATE_VECTORS.items():
+        cols[key] = np.array([r[key] for r in rows], dtype=float).reshape(n, width)
+    for key in _STATE_SCALARS:
+        cols[key] = np.array([r.get(key, math.nan) for r in rows], dtype=float).reshape(n)
+    if n and not (np.isfinite(cols["t"]).all() and (np.diff(cols["t"]) >= 0).all()):
+        raise ValueError("times are not finite and increasing")
+    cols["lambda_vec"] = cols.pop("lambda")
+    return cols
 
-    Files that are not vgc-lab recordings are listed with status 'unreadable'.
+
+def _entries(folder: Path) -> list[str]:
+    """Names in ``folder`` that look like recordings (hidden files left out), sorted."""
+    try:
+        with os.scandir(folder) as it:
+            names = [entry.name for entry in it]
+    except (FileNotFoundError, NotADirectoryError):
+        return []
+    return sorted(n for n in names if n.endswith(".mcap") and not n.startswith("."))
+
+
+def _unreadable(folder: Path, name: str, problem: str) -> RecordingSummary:
+    """The listing's row for an entry that cannot be read; its size only if it is a
+    regular file (a link's target is never looked at)."""
+    try:
+        st = os.lstat(folder / name)
+        size = st.st_size if stat.S_ISREG(st.st_mode) else 0
+    except OSError:
+        size = 0
+    shown = display_name(name)
+    return RecordingSummary(
+        name=shown, path=display_name(str(folder / name)), start_time="", duration_s=None,
+        backend="", controller="", path_kind="", mean_S=None, status="unreadable",
+        steps=None, size_bytes=size, problem=problem,
+    )  # fmt: skip
+
+
+def _listed(folder: Path, name: str) -> RecordingSummary | None:
+    """One entry's row, or None if it vanished before it could be read."""
+    try:
+        with Recording.open_in(folder, name, verify=True) as rec:
+            return rec.summary()
+    except UnknownRecording as err:
+        if not os.path.lexists(folder / name):
+            return None  # deleted between the listing of the folder and the open
+        problem = str(err)
+    except NotARecording as err:
+        problem = str(err)
+    except Exception as err:  # noqa: BLE001 - one file's surprise must not hide the others
+        problem = (f"{display_name(name)} could not be read (unexpected {type(err).__name__}: "
+                   "a bug in vgc-lab)")  # fmt: skip
+    return _unreadable(folder, name, problem)
+
+
+def list_recordings(folder: Path | str) -> list[RecordingSummary]:
+    """Summaries of every ``*.mcap`` entry of ``folder``, newest first.
+
+    Each entry appears once. Entries that cannot be read (not recordings, damaged
+    beyond reading, links, folders, pipes, names the server cannot serve) are listed
+    with status 'unreadable' and a problem sentence; files with damage that still
+    hold data are 'incomplete'. A file deleted while the folder is read is left out.
     """
-    out = []
-    for path in sorted(Path(folder).glob("*.mcap")):
-        try:
-            out.append(Recording.open(path).summary())
-        except NotARecording as err:
-            out.append(RecordingSummary(
-                name=path.name, path=str(path), start_time="", duration_s=None, backend="",
-                controller="", path_kind="", mean_S=None, status="unreadable", steps=None,
-                size_bytes=path.stat().st_size, problem=str(err),
-            ))  # fmt: skip
-    out.sort(key=lambda s: s.start_time, reverse=True)
-    return out
+    folder = Path(folder)
+    rows = [row for row in (_listed(folder, name) for name in _entries(folder)) if row]
+    rows.sort(key=lambda s: s.start_time, reverse=True)
+    return rows
+
+
+def _source_bytes(path: Path) -> bytes:
+    """All bytes of a file to recover, read once; NotARecording if it is not MCAP."""
+    f, st = open_recording_file(path, path.name, follow=True)
+    with f:
+        data = _read_all(f.fileno(), st.st_size)
+    if data[: len(MAGIC)] != MAGIC:
+        raise NotARecording(
+            f"{path.name} is not an MCAP file (it does not start with the MCAP magic)"
+        )
+    return data
 
 
 def recover(source: Path | str, target: Path | str | None = None) -> Path:
@@ -403,15 +656,15 @@ def recover(source: Path | str, target: Path | str | None = None) -> Path:
     'incomplete' is added when the source had none, so readers know it was cut short.
     """
     src = Path(source)
-    _check_magic(src)
-    scan = _scan(src)
+    scan = _scan(_source_bytes(src))
     if not any(
         m.name == "trial" and m.metadata.get("format") == fmt.FORMAT_NAME for m in scan.metadata
     ):
-        raise NotARecording(f"{src} is not a vgc-lab recording: nothing to recover")
+        raise NotARecording(f"{src.name} is not a vgc-lab recording: nothing to recover")
     dst = Path(target) if target is not None else src.with_name(src.stem + ".recovered.mcap")
     with open(dst, "xb") as out:
-        w = Writer(out, chunk_size=256 * 1024, compression=CompressionType.ZSTD)
+        w = Writer(out, chunk_size=256 * 1024, compression=CompressionType.ZSTD,
+                   enable_data_crcs=True)  # fmt: skip
         w.start(profile=scan.header.profile if scan.header else "",
                 library=scan.header.library if scan.header else "vgc-lab")  # fmt: skip
         schema_ids = {
@@ -435,7 +688,7 @@ def recover(source: Path | str, target: Path | str | None = None) -> Path:
         if not any(m.name == "trial_end" for m in scan.metadata):
             state = [m for m in scan.messages if scan.channels.get(m.channel_id) and
                      scan.channels[m.channel_id].topic == fmt.TOPIC_STATE]  # fmt: skip
-            last_t = json.loads(state[-1].data)["t"] if state else 0.0
+            last_t = (_decode(state[-1].data) or {}).get("t", 0.0) if state else 0.0
             w.add_metadata("trial_end", {
                 "status": "incomplete",
                 "reason": "recovered from an interrupted recording: " + "; ".join(

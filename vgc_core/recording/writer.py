@@ -111,7 +111,10 @@ class TrialRecorder:
             self._file = self._stream
         try:
             self._t0_ns = time.time_ns()
-            w = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
+            # Data CRCs cover every byte of the data section: readers can tell a damaged
+            # file from an intact one without decompressing it (integrity.py).
+            w = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD,
+                       enable_data_crcs=True)  # fmt: skip
             w.start(profile="", library=f"vgc-lab {_version()}")
             for topic, name, schema in (
                 (fmt.TOPIC_STATE, STATE_SCHEMA_NAME, STATE_SCHEMA),
@@ -133,8 +136,9 @@ class TrialRecorder:
                 os.fsync(self._file.fileno())
         except OSError as err:
             self._discard()
+            name = self.path.name if self.path is not None else "stream"
             raise RecordingWriteError(
-                f"cannot write the recording {self.path or 'stream'}: {err.strerror or err}"
+                f"cannot write the recording {name}: {err.strerror or type(err).__name__}"
             ) from err
         self._last_flush = time.monotonic()
         self._thread = threading.Thread(target=self._run, name="vgc-recorder", daemon=True)
@@ -262,12 +266,12 @@ class TrialRecorder:
             free = shutil.disk_usage(probe).free
         except OSError as err:
             raise RecordingWriteError(
-                f"cannot use the recordings folder {self.folder}: {err}"
+                f"cannot use the recordings folder: {err.strerror or type(err).__name__}"
             ) from err
         need = self.plan.steps * BYTES_PER_STEP_ESTIMATE + SPARE_BYTES
         if free < need:
             raise RecordingWriteError(
-                f"not enough free space for the recording in {self.folder}: "
+                "not enough free space for the recording in the recordings folder: "
                 f"{free / 1e6:.1f} MB free, this trial needs about {need / 1e6:.1f} MB"
             )
 
