@@ -5,6 +5,11 @@ path progress (t / duration) when they do not. S(k) is recomputed for each from 
 recorded x_desired and x_actual with the one definition in ``fluctuation``, so the
 numbers do not depend on what the recording software computed at the time.
 The reduction is that of B's mean S relative to A's: 100 (S_A - S_B) / S_A.
+
+A recording's signals may hold NaN or infinite values (a trial aborted for a
+non-finite state records them; a crafted file can hold anything), so the numbers are
+computed without warnings and ``to_dict()`` gives None for any non-finite one: what
+clients receive is always strict JSON.
 """
 
 from __future__ import annotations
@@ -49,10 +54,15 @@ class TrialStats:
     kd: Range
 
     def to_dict(self) -> dict[str, object]:
-        d = dict(self.__dict__)
+        d = {k: _finite(v) for k, v in self.__dict__.items()}
         for key in ("lambda_norm", "kp", "kd"):
-            d[key] = getattr(self, key).to_dict()
+            d[key] = {k: _finite(v) for k, v in getattr(self, key).to_dict().items()}
         return d
+
+
+def _finite(value: object) -> object:
+    """``value``, or None for a float that is NaN or infinite."""
+    return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
 @dataclass(frozen=True)
@@ -85,9 +95,9 @@ def trial_series(
     Used by comparisons, the dashboard's plots and the 3-D replay."""
     cols = rec.columns() if cols is None else cols
     if int(cols["t"].size) == 0:
-        raise NotARecording(f"{rec.path.name} has no recorded control steps to compare")
+        raise NotARecording(f"{rec.name} has no recorded control steps to compare")
     return series_from_columns(
-        cols, rec.rate_hz, rec.sample_period_s, name=rec.path.name,
+        cols, rec.rate_hz, rec.sample_period_s, name=rec.name,
         controller=rec.metadata.get("controller", ""),
         path_kind=rec.metadata.get("path_kind", ""), status=rec.status,
     )  # fmt: skip
@@ -106,13 +116,22 @@ def series_from_columns(
     """``trial_series`` for signals held in memory (columns t, x_desired, x_actual,
     lambda_norm, kp, kd at every control step): a trial need not be recorded to be
     compared, e.g. by the reproduction study."""
+    with np.errstate(all="ignore"):  # non-finite signals give non-finite numbers, quietly
+        return _stats_and_series(cols, rate_hz, sample_period_s, name, controller, path_kind,
+                                 status)  # fmt: skip
+
+
+def _stats_and_series(
+    cols: dict[str, np.ndarray], rate_hz: float, sample_period_s: float, name: str,
+    controller: str, path_kind: str, status: str,
+) -> tuple[TrialStats, dict[str, np.ndarray]]:  # fmt: skip
     steps = int(cols["t"].size)
     dt = 1.0 / rate_hz
     stride = sample_stride(dt, sample_period_s)
     err = cols["x_actual"] - cols["x_desired"]
     sampled = np.ascontiguousarray(err[::stride])
     s = fluctuation_index(sampled, WINDOW)
-    defined = s[~np.isnan(s)]
+    defined = s[np.isfinite(s)]
     norms = np.linalg.norm(err, axis=1)
     duration = steps * dt
     lam, kp, kd = cols["lambda_norm"], cols["kp"], cols["kd"]
@@ -145,10 +164,20 @@ def series_from_columns(
 
 
 def compare_recordings(a: Path | str | Recording, b: Path | str | Recording) -> Comparison:
-    """Compare trial B with trial A (both files are opened and fully read)."""
-    rec_a = a if isinstance(a, Recording) else Recording.open(a)
-    rec_b = b if isinstance(b, Recording) else Recording.open(b)
-    return compare_series(trial_series(rec_a), trial_series(rec_b))
+    """Compare trial B with trial A (both files are opened and fully read; files opened
+    here are closed here)."""
+    opened: list[Recording] = []
+    try:
+        recs = []
+        for side in (a, b):
+            if not isinstance(side, Recording):
+                side = Recording.open(side)
+                opened.append(side)
+            recs.append(side)
+        return compare_series(trial_series(recs[0]), trial_series(recs[1]))
+    finally:
+        for rec in opened:
+            rec.close()
 
 
 def compare_series(
@@ -165,7 +194,9 @@ def compare_series(
         ser["x_S"] = ser["t_S"] * scale
     reduction = None
     if stats_a.mean_S and stats_b.mean_S is not None:
-        reduction = 100.0 * (stats_a.mean_S - stats_b.mean_S) / stats_a.mean_S
+        with np.errstate(all="ignore"):
+            value = 100.0 * (stats_a.mean_S - stats_b.mean_S) / stats_a.mean_S
+        reduction = value if math.isfinite(value) else None
     return Comparison(stats_a, stats_b, aligned, reduction, {"a": ser_a, "b": ser_b})
 
 
@@ -177,9 +208,28 @@ def comparison_figure(comparison: Comparison, out: Path | str, title: str | None
     import matplotlib
 
     matplotlib.use("Agg")
+    # Labels carry names from the files: '$' must not start TeX-like math parsing.
+    with matplotlib.rc_context({"text.parse_math": False}), np.errstate(all="ignore"):
+        return _draw(comparison, Path(out), title)
+
+
+_PLOT_LIMIT = 1e12
+"""Larger magnitudes (only a crafted file has them) are left out of the figure."""
+
+
+def _plottable(series: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The series with non-finite or absurd values as NaN (gaps in the lines)."""
+    out = {}
+    for key, values in series.items():
+        v = np.asarray(values, dtype=float)
+        out[key] = np.where(np.isfinite(v) & (np.abs(v) < _PLOT_LIMIT), v, np.nan)
+    return out
+
+
+def _draw(comparison: Comparison, out_path: Path, title: str | None) -> Path:
     import matplotlib.pyplot as plt
 
-    a, b = comparison.series["a"], comparison.series["b"]
+    a, b = _plottable(comparison.series["a"]), _plottable(comparison.series["b"])
     label_a = f"A: {comparison.a.controller.upper()} ({comparison.a.name})"
     label_b = f"B: {comparison.b.controller.upper()} ({comparison.b.name})"
     xlabel = "time since start (s)" if comparison.aligned_on == "time" else "path progress"
@@ -233,7 +283,6 @@ def comparison_figure(comparison: Comparison, out: Path | str, title: str | None
         ax.set_ylabel(unit)
         ax.set_xlabel(xlabel)
     ax_l.set_xlabel(xlabel)
-    out_path = Path(out)
     fig.savefig(out_path, dpi=110)
     plt.close(fig)
     return out_path
