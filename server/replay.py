@@ -7,6 +7,11 @@ through the MCAP index, so opening and scrubbing cost the same for any length of
 recording. Time is time since each trial's start (never absolute time); the shorter
 trial holds its last frame. The scene's render thread calls ``tick`` once per frame and
 draws ``frame(i)`` for each track; requests change ``t``, ``playing`` and ``speed``.
+
+Recordings are hostile input: what is drawn is held at the last finite value where a
+signal is NaN or infinite (an aborted trial can record such values, a crafted file any),
+and a recorded configuration that is not four finite angles keeps the last pose, so a
+bad file can neither stop the render thread nor put NaN into the scene.
 """
 
 from __future__ import annotations
@@ -63,8 +68,10 @@ class ReplayTrack:
     _cached: tuple[int, np.ndarray] | None = field(default=None, repr=False)
 
     @classmethod
-    def load(cls, path: Path) -> ReplayTrack:
-        rec = Recording.open(path)
+    def load(cls, source: Path | Recording) -> ReplayTrack:
+        """A track of ``source``: a Recording (kept open, closed with the track) or the
+        path of a file to open."""
+        rec = source if isinstance(source, Recording) else Recording.open(source)
         try:
             stats, series = trial_series(rec)
         except Exception:
@@ -75,9 +82,9 @@ class ReplayTrack:
         rows = np.arange(0, len(series["t"]), stride)
         if rows.size and rows[-1] != len(series["t"]) - 1:
             rows = np.append(rows, len(series["t"]) - 1)  # the last step, where the trial ended
-        signals = {k: np.ascontiguousarray(series[k][rows]) for k in keys}
+        signals = {k: _held_finite(series[k][rows]) for k in keys}
         signals["t_S"], signals["S"] = series["t_S"], series["S"]
-        return cls(name=path.name, controller=stats.controller, path_kind=stats.path_kind,
+        return cls(name=rec.name, controller=stats.controller, path_kind=stats.path_kind,
                    status=stats.status, duration_s=stats.duration_s, rate_hz=rec.rate_hz,
                    signals=signals, recording=rec)  # fmt: skip
 
@@ -95,7 +102,7 @@ class ReplayTrack:
             half = 0.5 / self.rate_hz
             config = None
             for _t, msg in self.recording.messages(TOPIC_STATE, t - half, t + half):
-                config = np.array(msg["config"], dtype=float)
+                config = _pose(msg.get("config"))
                 break
             if config is None:  # a gap in a damaged file: keep the last known pose
                 config = self._cached[1] if self._cached is not None else np.zeros(4)
@@ -133,18 +140,45 @@ class ReplayTrack:
         self.recording.close()
 
 
+def _held_finite(values: np.ndarray) -> np.ndarray:
+    """``values`` (rows) with each row that holds a NaN or infinity replaced by the last
+    finite row before it (by zeros before the first)."""
+    v = np.array(values, dtype=float)
+    bad = ~np.isfinite(v) if v.ndim == 1 else ~np.isfinite(v).all(axis=1)
+    if not bad.any():
+        return np.ascontiguousarray(v)
+    good_rows = np.where(~bad, np.arange(len(v)), -1)
+    last_good = np.maximum.accumulate(good_rows)
+    held = np.where((last_good >= 0).reshape(-1, *([1] * (v.ndim - 1))), v[last_good], 0.0)
+    return np.ascontiguousarray(held)
+
+
+def _pose(config: object) -> np.ndarray | None:
+    """Four finite angles, or None (then the last pose is kept)."""
+    try:
+        pose = np.asarray(config, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return pose if pose.shape == (4,) and np.isfinite(pose).all() else None
+
+
 class Replay:
     """One or two tracks on one timeline, with play/pause, speed and scrubbing."""
 
-    def __init__(self, paths: list[Path]) -> None:
-        if not 1 <= len(paths) <= 2:
-            raise InvalidParameter("recordings", len(paths), "one or two recording names")
+    def __init__(self, sources: list[Path | Recording]) -> None:
+        """Tracks of one or two recordings (open Recordings or paths). On an error every
+        recording given or opened is closed."""
         self.tracks: list[ReplayTrack] = []
         try:
-            for path in paths:
-                self.tracks.append(ReplayTrack.load(path))
+            if not 1 <= len(sources) <= 2:
+                raise InvalidParameter("recordings", len(sources), "one or two recording names")
+            for source in sources:
+                self.tracks.append(ReplayTrack.load(source))
         except Exception:
             self.close()
+            for source in sources:
+                if isinstance(source, Recording):
+                    source.close()
             raise
         self.duration_s = max(track.duration_s for track in self.tracks)
         self._lock = threading.Lock()

@@ -1,8 +1,15 @@
-"""Analysis: compare two recordings (JSON and PNG), sensitivity, workspace map."""
+"""Analysis: compare two recordings (JSON, PNG and CSV), sensitivity, workspace map.
+
+Recordings are opened by name in the recordings folder without following links; a bad
+one is NotARecording (422) naming that file, a missing one UnknownRecording (404).
+"""
 
 from __future__ import annotations
 
+import csv
+import io
 import tempfile
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -10,7 +17,7 @@ from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 
 from vgc_core import InvalidParameter, velocity_sensitivity, workspace_map
-from vgc_core.recording import compare_recordings, comparison_figure, resolve_recording
+from vgc_core.recording import Recording, compare_recordings, comparison_figure
 
 from ..errors import ErrorBody
 from ..models import SensitivityPublic, WorkspacePublic
@@ -21,7 +28,10 @@ _ERR = {404: {"model": ErrorBody}, 422: {"model": ErrorBody}}
 
 def _pair(request: Request, a: str, b: str):
     folder = request.app.state.settings.recordings
-    return compare_recordings(resolve_recording(folder, a), resolve_recording(folder, b))
+    with ExitStack() as stack:
+        rec_a = stack.enter_context(Recording.open_in(folder, a))
+        rec_b = stack.enter_context(Recording.open_in(folder, b))
+        return compare_recordings(rec_a, rec_b)
 
 
 @router.get("/compare", responses=_ERR)
@@ -39,6 +49,15 @@ def compare_png(request: Request, a: str, b: str) -> Response:
         return Response(out.read_bytes(), media_type="image/png")
 
 
+def _cell(value: object) -> str:
+    """A CSV cell; text a spreadsheet would run as a formula is prefixed with '."""
+    if value is None:
+        return ""
+    if isinstance(value, str) and value[:1] in ("=", "+", "-", "@", "\t", "\r"):
+        return "'" + value
+    return str(value)
+
+
 @router.get("/compare.csv", response_class=Response, responses=_ERR)
 def compare_csv(request: Request, a: str, b: str) -> Response:
     """The comparison's numbers as CSV: one row per quantity, columns A, B."""
@@ -52,7 +71,11 @@ def compare_csv(request: Request, a: str, b: str) -> Response:
             rows.append((f"{key}_{part}", d["a"][key][part], d["b"][key][part]))
     rows.append(("mean_S_reduction_percent", "", d["mean_S_reduction_percent"]))
     rows.append(("aligned_on", d["aligned_on"], d["aligned_on"]))
-    text = "\n".join(",".join("" if v is None else str(v) for v in row) for row in rows) + "\n"
+    buf = io.StringIO()
+    # Quoted as needed: controller and path names come from the files and may hold
+    # commas, quotes or line breaks.
+    csv.writer(buf, lineterminator="\n").writerows([_cell(v) for v in row] for row in rows)
+    text = buf.getvalue()
     name = f"compare_{Path(a).stem}_vs_{Path(b).stem}.csv"
     return Response(text, media_type="text/csv",
                     headers={"Content-Disposition": f'attachment; filename="{name}"'})  # fmt: skip

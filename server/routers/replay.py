@@ -10,7 +10,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request
 
 from vgc_core import VgcError
-from vgc_core.recording import resolve_recording
+from vgc_core.recording import Recording
 
 from ..errors import ErrorBody, SceneUnavailable, TrialConflict
 from ..models import ReplayChange, ReplayOpen
@@ -28,6 +28,19 @@ def _scene(request: Request):
     return scene
 
 
+def _open_all(folder, names: list[str]) -> list[Recording]:
+    """Open each recording by name (links refused); none is left open on an error."""
+    opened: list[Recording] = []
+    try:
+        for name in names:
+            opened.append(Recording.open_in(folder, name))
+    except Exception:
+        for rec in opened:
+            rec.close()
+        raise
+    return opened
+
+
 @router.get("", responses=_ERR)
 def state(request: Request) -> dict[str, object]:
     """The replay on screen: its recordings, time, play state and speed."""
@@ -42,8 +55,7 @@ def open_replay(body: ReplayOpen, request: Request) -> dict[str, object]:
     current = request.app.state.manager.current
     if current is not None:
         raise TrialConflict(current.id)
-    folder = request.app.state.settings.recordings
-    replay = Replay([resolve_recording(folder, name) for name in body.recordings])
+    replay = Replay(_open_all(request.app.state.settings.recordings, body.recordings))
     try:
         replay.update(t=min(body.t, replay.duration_s), speed=body.speed, playing=body.playing)
     except VgcError:
