@@ -171,9 +171,6 @@ def _crafted(seed: Path) -> dict[str, dict]:
         "cols_short_t": {"columns": with_cols(t=cols["t"][:-1])},
         "cols_shape": {"columns": with_cols(x_actual=cols["x_actual"][:, :2])},
         "cols_2d_t": {"columns": with_cols(t=cols["t"].reshape(-1, 1))},
-        "cols_nan": {"columns": with_cols(x_actual=nan_x)},
-        "cols_inf": {"columns": with_cols(kp=inf_kp)},
-        "cols_huge": {"columns": with_cols(x_actual=cols["x_actual"] * 1e300)},
         "cols_text": {"columns": with_cols(t=np.array(["t"] * n))},
         "cols_object": {"columns": with_cols(kd=np.array([None] * n, dtype=object))},
         "cols_empty": {
@@ -182,7 +179,10 @@ def _crafted(seed: Path) -> dict[str, dict]:
         "cols_fewer_than_steps": {"columns": npz(**{k: v[:-10] for k, v in cols.items()})},
         "cols_unsorted": {"columns": with_cols(t=cols["t"][::-1].copy())},
     }
-    ok = {
+    ok = {  # NaN, infinity and absurd values are data: an aborted trial can record them
+        "cols_nan": {"columns": with_cols(x_actual=nan_x)},
+        "cols_inf": {"columns": with_cols(kp=inf_kp)},
+        "cols_huge": {"columns": with_cols(x_actual=cols["x_actual"] * 1e300)},
         "cols_extra_key": {"columns": with_cols(evil=np.arange(3.0))},
         "cols_absent": {"columns": DROP},
         "ctl_mathtext": {"trial": {"controller": "$\\frac{1}{$", "path_kind": "$x^$"}},
@@ -196,8 +196,12 @@ def _crafted(seed: Path) -> dict[str, dict]:
     return out
 
 
-def _plain_files(seed_bytes: bytes, rng: np.random.Generator) -> dict[str, tuple[bytes, str]]:
-    """name -> (content, expected status) for files written as bytes."""
+def _plain_files(
+    seed_bytes: bytes, rng: np.random.Generator, thorough: bool
+) -> dict[str, tuple[bytes, str]]:
+    """name -> (content, expected status) for files written as bytes. ``thorough``: a
+    bit flip at the start, in the length, in the body and at the end of every record;
+    else one flip in each kind of record (for the slower end-to-end tests)."""
     size = len(seed_bytes)
     out: dict[str, tuple[bytes, str]] = {
         "good": (seed_bytes, "ok"),
@@ -215,15 +219,22 @@ def _plain_files(seed_bytes: bytes, rng: np.random.Generator) -> dict[str, tuple
                 size - 1):  # fmt: skip
         out[f"cut_{cut}"] = (seed_bytes[:cut], "unreadable" if cut < 40 else "flagged")
     offsets = {0, 8, size - 1, size - 8 - 4}  # magic, header, last byte, summary CRC
-    for pos, _opcode, length in records(seed_bytes):
-        offsets.update((pos, pos + 1, pos + 9, pos + length // 2, pos + length - 1))
-    offsets.update(int(x) for x in rng.integers(0, size, 12))
+    kinds_seen: set[int] = set()
+    for pos, opcode, length in records(seed_bytes):
+        if thorough:
+            offsets.update((pos, pos + 1, pos + 9, pos + length // 2, pos + length - 1))
+        elif opcode not in kinds_seen:
+            kinds_seen.add(opcode)
+            offsets.add(pos + length // 2)
+    offsets.update(int(x) for x in rng.integers(0, size, 12 if thorough else 4))
     for off in sorted(offsets):
         out[f"flip_{off}"] = (flip(seed_bytes, off, int(rng.integers(0, 8))), "flagged")
     return out
 
 
-def plant(folder: Path, seed: Path, outside: Path, *, rng_seed: int = 1234) -> list[Planted]:
+def plant(
+    folder: Path, seed: Path, outside: Path, *, rng_seed: int = 1234, thorough: bool = True
+) -> list[Planted]:
     """Fill ``folder`` with the hostile entries; ``outside`` is a recording outside it."""
     folder.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(rng_seed)
@@ -234,7 +245,7 @@ def plant(folder: Path, seed: Path, outside: Path, *, rng_seed: int = 1234) -> l
         make(folder / f"{stem}.mcap")
         planted.append(Planted(f"{stem}.mcap", kind, expect))
 
-    for stem, (content, expect) in _plain_files(seed_bytes, rng).items():
+    for stem, (content, expect) in _plain_files(seed_bytes, rng, thorough).items():
         add(stem, stem, expect, lambda p, c=content: p.write_bytes(c))
     for stem, spec in _crafted(seed).items():
         add(stem, stem, spec["expect"], lambda p, a=spec["args"]: rewrite(seed, p, **a))

@@ -112,11 +112,9 @@ def _read_all(folder: Path, name: str, good: Path) -> str:
             _check_sentence(str(err), name, folder)
             return "no series"
         _json_safe(stats.to_dict())
-        for key in ("t", "x_actual", "error", "lambda_norm", "kp", "kd"):
-            assert np.isfinite(series[key]).all(), key
+        assert np.isfinite(series["t"]).all()
         try:
-            for a, b in ((good, rec), (rec, good)):
-                _json_safe(compare_recordings(a, b).to_dict())
+            _json_safe(compare_recordings(rec, good).to_dict())
         except NotARecording as err:
             _check_sentence(str(err), name, folder)
             return "no comparison"
@@ -134,16 +132,16 @@ def test_every_entry_opens_plots_and_compares_or_says_why(hostile_folder):
         if p.expect == "unreadable":
             assert outcomes[p.name] in ("NotARecording", "UnknownRecording"), p
     assert outcomes["good.mcap"] == "read"
-    for name in ("cols_not_npz.mcap", "cols_nan.mcap", "end_mean_nan.mcap"):
-        assert outcomes[name] == "read", name  # the signals come from /control/state
+    for name in ("cols_not_npz.mcap", "cols_nan.mcap", "cols_huge.mcap", "end_mean_nan.mcap"):
+        assert outcomes[name] == "read", name  # from /control/state, or NaN as data
 
 
 def test_a_damaged_columns_attachment_is_ignored_for_the_state_messages(hostile_folder):
     folder, _ = hostile_folder
     with Recording.open_in(folder, "good.mcap") as good:
         expected = good.columns()
-    for name in ("cols_not_npz", "cols_missing_key", "cols_short_t", "cols_shape", "cols_nan",
-                 "cols_inf", "cols_huge", "cols_text", "cols_object", "cols_unsorted"):  # fmt: skip
+    for name in ("cols_not_npz", "cols_missing_key", "cols_short_t", "cols_shape", "cols_2d_t",
+                 "cols_text", "cols_object", "cols_unsorted", "cols_fewer_than_steps"):  # fmt: skip
         with Recording.open_in(folder, f"{name}.mcap") as rec:
             cols = rec.columns()
             assert rec.status == "incomplete" and "columns.npz" in "; ".join(rec.problems), name

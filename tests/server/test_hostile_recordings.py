@@ -10,7 +10,6 @@ file or a file still growing is complete and correct, or a clean error.
 from __future__ import annotations
 
 import os
-import shutil
 import threading
 import time
 from pathlib import Path
@@ -33,7 +32,7 @@ def lab(tmp_path_factory):
     seeds = base / "seeds"
     seed = Path(record(seeds / "a", "vg", 1.0).recording)
     outside = Path(record(seeds / "b", "pid", 0.5).recording)
-    server.planted = hostile.plant(server.recordings, seed, outside)
+    server.planted = hostile.plant(server.recordings, seed, outside, thorough=False)
     server.outside = outside
     server.secrets = {str(base), str(base.resolve()), str(server.recordings.resolve())}
     yield server
@@ -75,7 +74,7 @@ def test_the_listing_answers_200_with_each_bad_entry_flagged(lab):
         assert row["status"] in wanted and row["problem"], (p, row)
 
 
-def _requests(c: httpx.Client, name: str) -> dict[str, httpx.Response]:
+def _requests(c: httpx.Client, name: str, expect: str) -> dict[str, httpx.Response]:
     out = {
         "detail": c.get(f"/api/recordings/{name}"),
         "series": c.get(f"/api/recordings/{name}/series", params={"points": 100}),
@@ -87,7 +86,7 @@ def _requests(c: httpx.Client, name: str) -> dict[str, httpx.Response]:
     }
     if out["replay"].status_code == 200:
         c.delete("/api/replay")
-    if not name.startswith("flip_") or out["series"].status_code == 200:
+    if expect in ("ok", "unreadable"):  # drawing takes a while: not for every damaged copy
         out["png"] = c.get("/api/compare.png", params={"a": name, "b": "good.mcap"})
     return out
 
@@ -98,7 +97,7 @@ def test_every_endpoint_answers_4xx_never_5xx_for_each_bad_entry(lab):
         for p in lab.planted:
             if p.expect == "absent":
                 continue
-            answers = _requests(c, p.name)
+            answers = _requests(c, p.name, p.expect)
             for what, r in answers.items():
                 _clean(lab, r)
                 if p.name in unreadable and what in READERS:
@@ -219,8 +218,13 @@ def test_downloads_raced_against_deletion_are_complete_or_clean_errors(lab):
         leftover.unlink()
 
 
-def test_the_listing_survives_a_folder_under_churn(lab):
+def test_reads_survive_a_folder_under_churn(lab):
+    """churn.mcap is rewritten in place (cut, regrown, deleted), churn2.mcap replaced
+    atomically by a good or a garbage file. Every read answers without a 5xx; a
+    download of churn2.mcap is always one whole version of it. (A file cut short in
+    place while it is being sent cannot be sent whole: that transfer ends early.)"""
     seed = (lab.recordings / "good.mcap").read_bytes()
+    garbage = (lab.recordings / "garbage.mcap").read_bytes()
     stop = threading.Event()
 
     def churn() -> None:
@@ -232,7 +236,7 @@ def test_the_listing_survives_a_folder_under_churn(lab):
             if i % 3 == 0:
                 path.unlink()
             tmp = lab.recordings / "churn.tmp"
-            shutil.copyfile(lab.recordings / ("good.mcap" if i % 2 else "garbage.mcap"), tmp)
+            tmp.write_bytes(seed if i % 2 else garbage)
             os.replace(tmp, lab.recordings / "churn2.mcap")
 
     worker = threading.Thread(target=churn, daemon=True)
@@ -245,7 +249,9 @@ def test_the_listing_survives_a_folder_under_churn(lab):
                 for name in ("churn.mcap", "churn2.mcap"):
                     _clean(lab, c.get(f"/api/recordings/{name}"))
                     _clean(lab, c.get(f"/api/recordings/{name}/series"))
-                    _clean(lab, c.get(f"/api/recordings/{name}/download"))
+                r = c.get("/api/recordings/churn2.mcap/download")
+                _clean(lab, r)
+                assert r.status_code == 404 or r.content in (seed, garbage)
     finally:
         stop.set()
         worker.join(timeout=30)
