@@ -334,3 +334,20 @@ def test_random_damage_property(tmp_path, seeds):
         assert row.status in hostile.BAD_STATES, row
         assert row.problem and str(tmp_path) not in row.problem, row
         _read_all(tmp_path, row.name, good)
+
+
+def test_a_large_file_is_not_read_whole_by_the_listing(tmp_path, seeds, monkeypatch):
+    """Above the size limit the listing trusts the chunks' own CRCs, checked on reading."""
+    data = bytearray(seeds[0].read_bytes())
+    chunks = [(n, pos) for pos, opcode, n in hostile.records(bytes(data)) if opcode == 0x06]
+    data[max(chunks)[1] + 200] ^= 0xFF  # inside the largest chunk's compressed records
+    (tmp_path / "big.mcap").write_bytes(bytes(data))
+    monkeypatch.setattr("vgc_core.recording.reader.CRC_CHECK_MAX_BYTES", 1000)
+    [row] = list_recordings(tmp_path)
+    assert row.status == "completed" and row.problem is None
+    with Recording.open_in(tmp_path, "big.mcap") as rec:
+        assert len(rec.state()) < 1000 and rec.status == "incomplete"
+        assert any("damaged" in p for p in rec.problems)
+    monkeypatch.undo()
+    [row] = list_recordings(tmp_path)
+    assert row.status == "incomplete" and "CRC" in row.problem

@@ -5,8 +5,10 @@ with data CRCs as vgc-lab writes them, one of its whole data section (in the Dat
 record). Together they cover every byte, so a flipped bit anywhere is found without
 decompressing anything: the summary's CRC on every open (it is small), the data
 section's only when asked (``Recording.open(..., verify=True)``, which the listing
-uses), since it reads the whole file. Results are remembered per file version (device,
-inode, size, mtime, ctime), so a listing reads each unchanged file once.
+uses) and only for files up to ``CRC_CHECK_MAX_BYTES``, since it reads the whole file:
+damage in a larger file is found when its chunks (which have CRCs of their own) or its
+attachments (likewise) are read. Results are remembered per file version (device,
+inode, size, mtime, ctime), so a server's listing reads each unchanged file once.
 
 Everything here reads with ``os.pread`` on the descriptor the reader opened, so the
 checks see the same file as the reads that follow, whatever happens to its name.
@@ -23,7 +25,10 @@ from dataclasses import dataclass
 
 from mcap.opcode import Opcode
 
-__all__ = ["MAGIC", "Footer", "read_footer", "summary_problem", "data_problem", "remembered"]
+__all__ = [
+    "MAGIC", "CRC_CHECK_MAX_BYTES", "Footer", "read_footer", "summary_problem", "data_problem",
+    "remembered",
+]  # fmt: skip
 
 MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_BYTES = 1 + 8 + 8 + 8 + 4
@@ -32,6 +37,9 @@ _TAIL_BYTES = _FOOTER_BYTES + len(MAGIC)
 _DATA_END_BYTES = 1 + 8 + 4
 _BLOCK = 1 << 20
 _REMEMBERED = 4096
+CRC_CHECK_MAX_BYTES = 64 * 2**20
+"""Largest file whose data CRC is checked (about two minutes of a 1 kHz trial; reading
+it costs well under a second from the page cache)."""
 
 
 @dataclass(frozen=True)
@@ -76,9 +84,10 @@ def summary_problem(fd: int, size: int, footer: Footer) -> str | None:
     return None
 
 
-def data_problem(fd: int, footer: Footer) -> str | None:
+def data_problem(fd: int, footer: Footer, check_crc: bool = True) -> str | None:
     """What is wrong with the data section, or None (also when it has no CRC: files
-    written before vgc-lab wrote data CRCs)."""
+    written before vgc-lab wrote data CRCs). Without ``check_crc`` only its end is
+    looked at."""
     end_at = footer.summary_start - _DATA_END_BYTES
     record = os.pread(fd, _DATA_END_BYTES, end_at)
     if (
@@ -88,7 +97,7 @@ def data_problem(fd: int, footer: Footer) -> str | None:
     ):
         return "its data section does not end where its summary says"
     (stored,) = struct.unpack_from("<I", record, 9)
-    if stored == 0:
+    if stored == 0 or not check_crc:
         return None
     crc = _crc(fd, 0, end_at)
     # Writers differ on whether the DataEnd opcode and length are covered.
@@ -97,13 +106,14 @@ def data_problem(fd: int, footer: Footer) -> str | None:
     return "its data fails the CRC check: the file was damaged or changed after it was written"
 
 
-_cache: dict[tuple[int, ...], tuple[str, ...]] = {}
+_cache: dict[tuple, tuple[str, ...]] = {}
 _lock = threading.Lock()
 
 
-def remembered(st: os.stat_result, check: Callable[[], list[str]]) -> list[str]:
-    """``check()`` for this version of a file, computed once per version."""
-    key = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+def remembered(st: os.stat_result, check: Callable[[], list[str]], how: object = None) -> list[str]:
+    """``check()`` for this version of a file, computed once per version (and per
+    ``how``, whatever changes what ``check`` does)."""
+    key = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns, how)
     with _lock:
         if key in _cache:
             return list(_cache[key])

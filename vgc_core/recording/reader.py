@@ -52,7 +52,14 @@ from ..backends.base import SampleBlock
 from ..errors import NotARecording, UnknownRecording
 from . import format as fmt
 from .checks import EndFacts, TrialFacts, parse_columns, parse_end, parse_trial
-from .integrity import MAGIC, data_problem, read_footer, remembered, summary_problem
+from .integrity import (
+    CRC_CHECK_MAX_BYTES,
+    MAGIC,
+    data_problem,
+    read_footer,
+    remembered,
+    summary_problem,
+)
 from .names import display_name, open_recording_file, resolve_recording
 
 __all__ = ["Recording", "RecordingSummary", "list_recordings", "recover"]
@@ -117,46 +124,49 @@ class _Scan:
         self.last_log_time = max(self.last_log_time, end_ns)
 
 
-def _read_all(fd: int, size: int) -> bytes:
-    """The first ``size`` bytes of the open file (fewer if it was cut meanwhile)."""
-    parts, pos = [], 0
-    while pos < size:
-        block = os.pread(fd, min(size - pos, 1 << 24), pos)
-        if not block:
-            break
-        parts.append(block)
-        pos += len(block)
-    return b"".join(parts)
-
-
-def _scan(data: bytes, keep_messages: bool = True) -> _Scan:
-    """Read every top-level record of the data section in order; stop at truncation or
-    at the end of the data section, skip damaged records and chunks. Without
-    ``keep_messages`` chunks are not decompressed (what a listing needs is outside them)."""
+def _scan(fd: int, size: int, keep_messages: bool = True) -> _Scan:
+    """Read the top-level records of the data section in order from the open file's
+    first ``size`` bytes; stop at truncation or at the end of the data section, skip
+    damaged records and chunks. Without ``keep_messages`` a chunk's body is not even
+    read (its header gives its times): what a summary needs lies outside the chunks."""
     scan = _Scan(kept_messages=keep_messages)
     pos = len(MAGIC)
-    end = len(data)
-    while pos < end:
-        if end - pos < 9:
+    while pos < size:
+        head = os.pread(fd, 9, pos)
+        if len(head) < 9:
             scan.problems.append(f"the file ends inside a record header at byte {pos}")
             break
-        opcode = data[pos]
-        (length,) = struct.unpack_from("<Q", data, pos + 1)
+        opcode = head[0]
+        (length,) = struct.unpack_from("<Q", head, 1)
         body_start = pos + 9
-        if length > end - body_start:
+        if length > size - body_start:
             scan.problems.append(
                 f"the file ends inside a record at byte {pos} (the writer was interrupted)"
             )
             break
-        body = data[body_start : body_start + length]
-        try:
-            _take(scan, opcode, body, keep_messages, pos)
-        except Exception as err:  # noqa: BLE001 - mcap's parsers are not made for hostile bytes
-            scan.problems.append(f"damaged record at byte {pos} skipped ({type(err).__name__})")
+        if opcode == Opcode.CHUNK and not keep_messages:
+            times = os.pread(fd, 16, body_start)
+            if len(times) == 16:
+                scan.saw(*struct.unpack("<QQ", times))
+        elif not _read_record(scan, fd, opcode, body_start, length, keep_messages):
+            break
         pos = body_start + length
         if opcode in (Opcode.DATA_END, Opcode.FOOTER):  # the summary repeats what was read
             break
     return scan
+
+
+def _read_record(scan: _Scan, fd: int, opcode: int, at: int, length: int, keep: bool) -> bool:
+    """Take one record into the scan; False if the file ended inside it meanwhile."""
+    body = os.pread(fd, length, at)
+    if len(body) < length:
+        scan.problems.append(f"the file ends inside a record at byte {at - 9} (it was cut)")
+        return False
+    try:
+        _take(scan, opcode, body, keep, at - 9)
+    except Exception as err:  # noqa: BLE001 - mcap's parsers are not made for hostile bytes
+        scan.problems.append(f"damaged record at byte {at - 9} skipped ({type(err).__name__})")
+    return True
 
 
 def _take(scan: _Scan, opcode: int, body: bytes, keep: bool, pos: int) -> None:
@@ -180,9 +190,6 @@ def _take(scan: _Scan, opcode: int, body: bytes, keep: bool, pos: int) -> None:
             scan.messages.append(m)
     elif opcode == Opcode.CHUNK:
         chunk = Chunk.read(stream)
-        if not keep:
-            scan.saw(chunk.message_start_time, chunk.message_end_time)
-            return
         try:
             records = breakup_chunk(chunk, validate_crc=True)
         except Exception as err:  # noqa: BLE001 - zstd errors have no common base class
@@ -267,7 +274,8 @@ class Recording:
     def open(cls, path: Path | str, *, verify: bool = False) -> Recording:
         """Open ``path`` (links followed: a person named it); refuses files that are not
         MCAP, not ours, or too new. ``verify`` checks the whole file's CRC (once per
-        version of the file) and the columns, so that the summary reports any damage."""
+        version of the file, up to integrity.CRC_CHECK_MAX_BYTES) and the columns, so
+        that the summary reports any damage."""
         path = Path(path)
         f, st = open_recording_file(path, path.name, follow=True)
         return cls._load(path, path.name, f, st, verify)
@@ -299,7 +307,8 @@ class Recording:
         self._check_magic()
         metas = self._open_indexed()
         if metas is not None and verify:
-            for problem in remembered(st, lambda: self._verification(metas)):
+            whole = self.size_bytes <= CRC_CHECK_MAX_BYTES
+            for problem in remembered(st, lambda: self._verification(metas, whole), whole):
                 if problem.startswith(_COLUMNS_DAMAGED):
                     self._note(problem)
                     self._columns_bad = True
@@ -350,9 +359,9 @@ class Recording:
         self._topics = {c.topic: c.id for c in summary.channels.values()}
         return metas
 
-    def _verification(self, metas: list[Metadata]) -> list[str]:
-        """Problems a full check finds: the data CRC, then the columns attachment."""
-        bad = data_problem(self._fd(), self._footer)
+    def _verification(self, metas: list[Metadata], whole: bool) -> list[str]:
+        """Problems a full check finds: the data CRC (if ``whole``), then the columns."""
+        bad = data_problem(self._fd(), self._footer, check_crc=whole)
         if bad is not None:
             return [bad]
         ends = [dict(m.metadata) for m in metas if m.name == "trial_end"]
@@ -514,8 +523,7 @@ class Recording:
         decompressed with ``messages`` (a summary, the metadata and the attachments lie
         outside them): ``_scan_messages`` does that when messages are first asked for,
         and then releases the descriptor."""
-        data = _read_all(self._fd(), self.size_bytes)
-        self._scan = _scan(data, keep_messages=messages)
+        self._scan = _scan(self._fd(), self.size_bytes, keep_messages=messages)
         self._summary = self._reader = None
         problems = [why] if why else []
         problems += self._scan.problems
@@ -636,16 +644,15 @@ def list_recordings(folder: Path | str) -> list[RecordingSummary]:
     return rows
 
 
-def _source_bytes(path: Path) -> bytes:
-    """All bytes of a file to recover, read once; NotARecording if it is not MCAP."""
+def _scan_source(path: Path) -> _Scan:
+    """Everything readable in a file to recover; NotARecording if it is not MCAP."""
     f, st = open_recording_file(path, path.name, follow=True)
     with f:
-        data = _read_all(f.fileno(), st.st_size)
-    if data[: len(MAGIC)] != MAGIC:
-        raise NotARecording(
-            f"{path.name} is not an MCAP file (it does not start with the MCAP magic)"
-        )
-    return data
+        if os.pread(f.fileno(), len(MAGIC), 0) != MAGIC:
+            raise NotARecording(
+                f"{path.name} is not an MCAP file (it does not start with the MCAP magic)"
+            )
+        return _scan(f.fileno(), st.st_size)
 
 
 def recover(source: Path | str, target: Path | str | None = None) -> Path:
@@ -656,7 +663,7 @@ def recover(source: Path | str, target: Path | str | None = None) -> Path:
     'incomplete' is added when the source had none, so readers know it was cut short.
     """
     src = Path(source)
-    scan = _scan(_source_bytes(src))
+    scan = _scan_source(src)
     if not any(
         m.name == "trial" and m.metadata.get("format") == fmt.FORMAT_NAME for m in scan.metadata
     ):
