@@ -100,10 +100,9 @@ def parse_trial(meta: dict[str, str], name: str) -> TrialFacts:
                                     f"{SAMPLE_PERIOD_S[1]:g} s"),
     ):  # fmt: skip
         if value is None:
-            given = "none" if key not in meta else _shown(meta[key])
+            given = f"no {key}" if key not in meta else f"{key} = {_shown(meta[key])}"
             raise NotARecording(
-                f"{name} is not readable: its trial metadata has {key} = {given}, "
-                f"expected {allowed}"
+                f"{name} is not readable: its trial metadata has {given}, expected {allowed}"
             )
     return TrialFacts(version, start, rate, period)  # type: ignore[arg-type]
 

@@ -141,7 +141,8 @@ def _scan(fd: int, size: int, keep_messages: bool = True) -> _Scan:
         body_start = pos + 9
         if length > size - body_start:
             scan.problems.append(
-                f"the file ends inside a record at byte {pos} (the writer was interrupted)"
+                f"the file ends inside a record at byte {pos} (the writer was interrupted, "
+                "or a length is damaged)"
             )
             break
         if opcode == Opcode.CHUNK and not keep_messages:
@@ -453,14 +454,19 @@ class Recording:
         return found[0].data if found else None
 
     def _indexed_attachment(self, name: str) -> bytes | None:
+        """Attachment ``name`` through the summary's index, CRC checked; ValueError if
+        the index does not point at an attachment record of its length."""
         for index in self._summary.attachment_indexes:
             if index.name != name:
                 continue
             record = os.pread(self._fd(), index.length, index.offset)
-            if len(record) != index.length or record[0] != Opcode.ATTACHMENT:
+            if len(record) < 13 or len(record) != index.length or record[0] != Opcode.ATTACHMENT:
                 raise ValueError("the attachment index points at something else")
+            if struct.unpack_from("<Q", record, 1)[0] != index.length - 9:
+                raise ValueError("the attachment index gives another length")
             body = record[9:]
-            return _checked_attachment(body, Attachment.read(ReadDataStream(io.BytesIO(body)))).data
+            found = Attachment.read(ReadDataStream(io.BytesIO(body)))
+            return _checked_attachment(body, found).data
         return None
 
     # -- messages ----------------------------------------------------------------
@@ -636,7 +642,8 @@ def list_recordings(folder: Path | str) -> list[RecordingSummary]:
     Each entry appears once. Entries that cannot be read (not recordings, damaged
     beyond reading, links, folders, pipes, names the server cannot serve) are listed
     with status 'unreadable' and a problem sentence; files with damage that still
-    hold data are 'incomplete'. A file deleted while the folder is read is left out.
+    hold data are 'incomplete'. A file deleted while the folder is read is left out;
+    a folder that does not exist has no recordings.
     """
     folder = Path(folder)
     rows = [row for row in (_listed(folder, name) for name in _entries(folder)) if row]
