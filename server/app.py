@@ -17,7 +17,8 @@ from fastapi import FastAPI
 import vgc_core
 
 from . import errors
-from .docs import mount_docs
+from .docs import document_bodies, mount_docs
+from .models import TrialCreate
 from .routers import analysis, health, paths, recordings, replay, telemetry, trials, viser
 from .scene import ArmScene
 from .security import AccessPolicy, Guard
@@ -71,6 +72,7 @@ def create_app(settings: Settings) -> FastAPI:
     errors.install(app)
     for module in (health, trials, paths, recordings, replay, analysis, telemetry, viser):
         app.include_router(module.router)
+    document_bodies(app, [TrialCreate])
     mount_docs(app)
     mount_dashboard(app)
     policy = AccessPolicy.build(settings.host, settings.port, settings.allowed_hosts,

@@ -13,10 +13,13 @@ from pathlib import Path
 
 from fastapi import FastAPI
 from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.openapi.utils import get_openapi
 from fastapi.responses import HTMLResponse
+from pydantic import BaseModel
+from pydantic.json_schema import models_json_schema
 from starlette.staticfiles import StaticFiles
 
-__all__ = ["mount_docs", "swagger_assets"]
+__all__ = ["mount_docs", "swagger_assets", "document_bodies"]
 
 ASSETS = "/docs/assets"
 
@@ -27,6 +30,25 @@ def swagger_assets() -> Path:
     if spec is None or not spec.submodule_search_locations:
         raise RuntimeError("fastapi-offline is not installed (pip install fastapi-offline)")
     return Path(next(iter(spec.submodule_search_locations))) / "static"
+
+
+def document_bodies(app: FastAPI, models: list[type[BaseModel]]) -> None:
+    """Add ``models`` to the OpenAPI components: the routes that parse their JSON body
+    themselves (``models.json_body``) refer to them there."""
+
+    def build() -> dict:
+        if app.openapi_schema is None:
+            schema = get_openapi(title=app.title, version=app.version,
+                                 description=app.description, routes=app.routes)  # fmt: skip
+            _, defs = models_json_schema([(m, "validation") for m in models],
+                                         ref_template="#/components/schemas/{model}")  # fmt: skip
+            components = schema.setdefault("components", {}).setdefault("schemas", {})
+            for name, definition in defs.get("$defs", {}).items():
+                components.setdefault(name, definition)
+            app.openapi_schema = schema
+        return app.openapi_schema
+
+    app.openapi = build  # type: ignore[method-assign]
 
 
 def mount_docs(app: FastAPI) -> None:

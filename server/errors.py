@@ -25,8 +25,6 @@ from vgc_core import (
 )
 from vgc_core.errors import excerpt
 
-from .work import ServerBusy
-
 __all__ = [
     "ErrorBody",
     "TrialConflict",
@@ -71,6 +69,18 @@ class SceneUnavailable(VgcError):
     code = "scene_unavailable"
 
 
+class InvalidRequest(VgcError, ValueError):
+    """A request body that is not valid JSON or does not match its schema (HTTP 422)."""
+
+    code = "invalid_request"
+
+
+class ServerBusy(VgcError):
+    """Too many heavy requests are running or waiting (HTTP 503, Retry-After)."""
+
+    code = "server_busy"
+
+
 class RobotProcessDied(VgcError, RuntimeError):
     """The robot process ended unexpectedly (the trial it ran is aborted)."""
 
@@ -89,6 +99,7 @@ ERRORS: dict[type[VgcError], int] = {
     RecordingWriteError: 507,
     RobotProcessDied: 503,
     ServerBusy: 503,
+    InvalidRequest: 422,
 }
 """Status code of each error class (the most specific class wins)."""
 
@@ -128,18 +139,18 @@ def _body(err: VgcError, request: Request | None = None) -> dict[str, object]:
     return body
 
 
-def _validation_message(exc: RequestValidationError) -> str:
+def validation_message(errors: list[dict]) -> str:
+    """Pydantic's errors as one sentence: where, an excerpt of the value, what is wrong."""
     parts = []
-    for e in exc.errors():
+    for e in errors[:5]:
         loc = ".".join(str(p) for p in e.get("loc", ()) if p != "body")
         if e.get("type") == "json_invalid":
             return "the request body is not valid JSON: " + str(e.get("ctx", {}).get("error", ""))
         value = e.get("input")
         shown = "" if value is None or isinstance(value, dict) else f" = {excerpt(value)}"
         parts.append(f"{loc or 'body'}{shown} is not allowed: {e.get('msg', 'invalid')}")
-        if len(parts) >= 5:
-            parts.append(f"and {len(exc.errors()) - 5} more")
-            break
+    if len(errors) > 5:
+        parts.append(f"and {len(errors) - 5} more")
     return "; ".join(parts) or "the request is not valid"
 
 
@@ -169,5 +180,6 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
         return JSONResponse(
-            {"error": "invalid_request", "message": _validation_message(exc)}, status_code=422
+            {"error": "invalid_request", "message": validation_message(exc.errors())},
+            status_code=422,
         )

@@ -10,17 +10,33 @@ they cannot delay an emergency stop (``work.py`` runs them; docs/safety.md).
 
 from __future__ import annotations
 
+import csv
+import io
 import math
+import tempfile
+from contextlib import ExitStack
+from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 import orjson
+from pydantic import BaseModel, ValidationError
 
 from vgc_core import plan_trial, velocity_sensitivity, workspace_map
 from vgc_core.geometry import Geometry
 from vgc_core.paths import parse_waypoints_csv
+from vgc_core.recording import Recording, compare_recordings, comparison_figure, trial_series
 from vgc_core.spec import TrialSpec
 
-__all__ = ["plan_preview", "parse_csv", "sensitivity", "workspace", "warm_up", "PREVIEW_POINTS"]
+from .errors import InvalidRequest, validation_message
+from .models import TrialCreate
+
+__all__ = [
+    "plan_preview", "parse_trial", "parse_csv", "sensitivity", "workspace", "compare",
+    "series", "warm_up", "PREVIEW_POINTS",
+]  # fmt: skip
+
+M = TypeVar("M", bound=BaseModel)
 
 PREVIEW_POINTS = 1000
 """Desired-path points in a plan preview."""
@@ -28,6 +44,7 @@ _OPTIONS = orjson.OPT_SERIALIZE_NUMPY
 
 
 def _json(value: object) -> bytes:
+    """Strict JSON: NaN and infinity (numbers or in arrays) are written as null."""
     return orjson.dumps(value, option=_OPTIONS)
 
 
@@ -39,8 +56,27 @@ def warm_up() -> bool:
     return True
 
 
-def plan_preview(geometry: Geometry, spec: TrialSpec) -> bytes:
-    """The desired tip path (at most PREVIEW_POINTS points), its length and duration."""
+def parse_body(model: type[M], body: bytes) -> M:
+    """A JSON request body as ``model``, or InvalidRequest with the same sentence the
+    API gives for any bad body (bad JSON, wrong types, values out of range)."""
+    try:
+        return model.model_validate_json(body)
+    except ValidationError as err:
+        raise InvalidRequest(validation_message(err.errors(include_url=False))) from None
+    except RecursionError:
+        raise InvalidRequest("the request body nests too deeply") from None
+
+
+def parse_trial(body: bytes) -> tuple[TrialSpec, bool]:
+    """POST /api/trials's body as (the core's TrialSpec, whether to record it)."""
+    create = parse_body(TrialCreate, body)
+    return create.to_spec(), create.record
+
+
+def plan_preview(geometry: Geometry, body: bytes) -> bytes:
+    """The desired tip path (at most PREVIEW_POINTS points), its length and duration,
+    for POST /api/plan's body (a TrialCreate)."""
+    spec = parse_body(TrialCreate, body).to_spec()
     spec.build_controller()  # gains are checked too
     plan = plan_trial(geometry, spec.build_path(), spec.rate_hz, spec.duration)
     stride = max(1, int(math.ceil(plan.steps / PREVIEW_POINTS)))
@@ -67,3 +103,61 @@ def sensitivity(geometry: Geometry, config: list[float], direction: str) -> byte
 def workspace(geometry: Geometry, direction: str, points: int, plane: str | None) -> bytes:
     m = workspace_map(geometry, direction, points, plane=plane)
     return _json({"direction": m.direction, "tips": m.tips, "lambda_norm": m.lambda_norm})
+
+
+# -- recordings -------------------------------------------------------------------------
+def compare(folder: Path, a: str, b: str, kind: str) -> bytes:
+    """B against A, as ``kind``: 'json' (what `vgc compare --json` prints), 'png' (the
+    paper's figure layout) or 'csv' (one row per quantity)."""
+    with ExitStack() as stack:
+        rec_a = stack.enter_context(Recording.open_in(folder, a))
+        rec_b = stack.enter_context(Recording.open_in(folder, b))
+        comparison = compare_recordings(rec_a, rec_b)
+    if kind == "png":
+        with tempfile.TemporaryDirectory() as tmp:
+            return comparison_figure(comparison, Path(tmp) / "compare.png").read_bytes()
+    if kind == "csv":
+        return _comparison_csv(comparison.to_dict()).encode()
+    return _json(comparison.to_dict())
+
+
+def _cell(value: object) -> str:
+    """A CSV cell; text a spreadsheet would run as a formula is prefixed with '."""
+    if value is None:
+        return ""
+    if isinstance(value, str) and value[:1] in ("=", "+", "-", "@", "\t", "\r"):
+        return "'" + value
+    return str(value)
+
+
+def _comparison_csv(d: dict) -> str:
+    rows = [("quantity", "A", "B")]
+    for key in ("name", "controller", "path_kind", "status", "duration_s", "steps", "mean_S",
+                "rms_error_m", "max_error_m"):  # fmt: skip
+        rows.append((key, d["a"][key], d["b"][key]))
+    for key in ("lambda_norm", "kp", "kd"):
+        for part in ("min", "max"):
+            rows.append((f"{key}_{part}", d["a"][key][part], d["b"][key][part]))
+    rows.append(("mean_S_reduction_percent", "", d["mean_S_reduction_percent"]))
+    rows.append(("aligned_on", d["aligned_on"], d["aligned_on"]))
+    buf = io.StringIO()
+    # Quoted as needed: controller and path names come from the files and may hold
+    # commas, quotes or line breaks.
+    csv.writer(buf, lineterminator="\n").writerows([_cell(v) for v in row] for row in rows)
+    return buf.getvalue()
+
+
+def series(folder: Path, name: str, points: int) -> bytes:
+    """A recording's signals for plotting, at most ``points`` rows each (GET
+    /api/recordings/{name}/series)."""
+    with Recording.open_in(folder, name) as rec:
+        stats, ser = trial_series(rec)
+    stride = max(1, math.ceil(len(ser["t"]) / points))
+    s_stride = max(1, math.ceil(len(ser["t_S"]) / points))
+    out: dict[str, object] = {"name": name, "stats": stats.to_dict()}
+    for key in ("t", "x_desired", "x_actual", "lambda_norm", "kp", "kd"):
+        out[key] = np.ascontiguousarray(ser[key][::stride], dtype=float)
+    out["error_m"] = np.ascontiguousarray(ser["error"][::stride], dtype=float)
+    out["t_S"] = np.ascontiguousarray(ser["t_S"][::s_stride], dtype=float)
+    out["S"] = np.ascontiguousarray(ser["S"][::s_stride], dtype=float)
+    return _json(out)  # NaN and infinity become null

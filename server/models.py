@@ -8,11 +8,12 @@ from typing import Annotated, Literal
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
 from vgc_core.paths import WAYPOINTS_MAX
+from vgc_core.spec import TrialSpec
 
 __all__ = [
     "Finite", "GainsIn", "PathIn", "TrialCreate", "TrialPublic", "ResultPublic",
     "RecordingPublic", "RobotPublic", "HealthPublic", "SensitivityPublic", "WorkspacePublic",
-    "ReplayOpen", "ReplayChange", "EstopPublic",
+    "ReplayOpen", "ReplayChange", "EstopPublic", "json_body",
 ]  # fmt: skip
 
 
@@ -70,6 +71,27 @@ class TrialCreate(_Strict):
     rate_hz: Finite = Field(1000.0, description="control rate, Hz")
     error_source: Literal["encoder", "task"] = "encoder"
     record: bool = True
+
+    def to_spec(self) -> TrialSpec:
+        """The core's TrialSpec (the CLI builds the same object from its options)."""
+        p, g = self.path, self.gains
+        tup = lambda v: None if v is None else tuple(v)  # noqa: E731
+        return TrialSpec(
+            path=p.kind, controller=self.controller, kp=g.kp, ki=g.ki, kd=g.kd, k1=g.k1,
+            k2=g.k2, duration_s=self.duration_s, rate_hz=self.rate_hz,
+            error_source=self.error_source, start=tup(p.start), end=tup(p.end),
+            radius_m=p.radius_m, displacement_m=tup(p.displacement_m),
+            points_m=None if p.points_m is None else tuple(tuple(q) for q in p.points_m),
+            times_s=tup(p.times_s),
+        )  # fmt: skip
+
+
+def json_body(model: type[BaseModel]) -> dict[str, object]:
+    """``openapi_extra`` of a route that reads its JSON body itself (in a worker
+    process: parsing 2 MB on the event loop would hold up the emergency stop), so that
+    the OpenAPI still shows the body's schema (docs.py adds the model's components)."""
+    ref = {"$ref": f"#/components/schemas/{model.__name__}"}
+    return {"requestBody": {"required": True, "content": {"application/json": {"schema": ref}}}}
 
 
 class ResultPublic(BaseModel):

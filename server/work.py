@@ -24,20 +24,13 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from vgc_core.errors import VgcError
-
 from . import jobs
+from .errors import ServerBusy
 from .realtime import name_process
 
 __all__ = ["WorkPool", "ServerBusy", "WORKER_NICE"]
 
 WORKER_NICE = 10
-
-
-class ServerBusy(VgcError):
-    """Too many heavy requests are running or waiting (HTTP 503)."""
-
-    code = "server_busy"
 
 
 def _init_worker() -> None:

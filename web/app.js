@@ -12,7 +12,7 @@ const $ = (id) => document.getElementById(id);
 export const ui = {
   defaults: null,
   trial: null, // the latest trial status from the server (TrialPublic), or null
-  listeners: { status: [], sample: [] },
+  listeners: { status: [], sample: [], token: [] },
   tab: "run",
 
   get running() {
@@ -33,10 +33,11 @@ export const ui = {
    *  means the server was started with --token: ask for it once, keep it in this browser. */
   fail(err) {
     if (err instanceof ApiError && err.status === 401) {
-      const given = window.prompt(`${err.message}\nThis server needs its token to run trials or change recordings. Token:`);
+      const given = window.prompt(`${err.message}\nThis server needs its token for everything but viewing. Token:`);
       if (given) {
         setToken(given.trim());
         this.notify("Token saved in this browser: try again.", "info");
+        for (const fn of this.listeners.token) fn();
         return;
       }
     }

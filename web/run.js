@@ -1,7 +1,7 @@
 // The Run view: the trial form (with a plan preview that flags unreachable paths before
 // anything moves), Start / Stop, the trial's state and result, live plots, and the
 // "compare" button that runs the same path with the other controller.
-import { api } from "./api.js";
+import { api, ApiError } from "./api.js";
 import { COLORS, PlotGroup, mainPlane, project } from "./plots.js";
 import { PathPlot } from "./plot.js";
 
@@ -38,6 +38,7 @@ export class RunView {
     this.fillDefaults(true);
     ui.on("status", (trial) => this.onStatus(trial));
     ui.on("sample", (s) => this.onSample(s));
+    ui.on("token", () => this.preview());
     ui.onTab((tab) => this.plots.show(tab === "run"));
     this.onStatus(ui.trial);
   }
@@ -180,8 +181,14 @@ export class RunView {
     } catch (err) {
       if (seq !== this._previewSeq) return;
       this.previewPlot.setData([[]]);
-      this.setPlanStatus(err.message, "bad");
-      this.planOk = false;
+      if (err instanceof ApiError && err.status === 401) {
+        // A server with a token: Start asks for it, then the preview runs again.
+        this.setPlanStatus("The preview needs this server's token: press Start to enter it.", "info");
+        this.planOk = null;
+      } else {
+        this.setPlanStatus(err.message, "bad");
+        this.planOk = false;
+      }
     }
     this.updateButtons();
   }

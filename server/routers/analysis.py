@@ -1,8 +1,11 @@
-"""Analysis: compare two recordings (JSON and PNG), sensitivity, workspace map."""
+"""Analysis: compare two recordings (JSON, PNG and CSV), sensitivity, workspace map.
+
+Recordings are opened by name in the recordings folder without following links; a bad
+one is NotARecording (422) naming that file, a missing one UnknownRecording (404).
+"""
 
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -10,7 +13,6 @@ from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 
 from vgc_core import InvalidParameter
-from vgc_core.recording import compare_recordings, comparison_figure, resolve_recording
 
 from .. import jobs
 from ..errors import ErrorBody
@@ -20,42 +22,29 @@ router = APIRouter(prefix="/api", tags=["analysis"])
 _ERR = {404: {"model": ErrorBody}, 422: {"model": ErrorBody}}
 
 
-def _pair(request: Request, a: str, b: str):
+async def _compare(request: Request, a: str, b: str, kind: str) -> bytes:
     folder = request.app.state.settings.recordings
-    return compare_recordings(resolve_recording(folder, a), resolve_recording(folder, b))
+    return await request.app.state.work.run(jobs.compare, folder, a, b, kind)
 
 
 @router.get("/compare", responses=_ERR)
-def compare(request: Request, a: str, b: str) -> dict[str, object]:
-    """B against A: what `vgc compare A B --json` prints."""
-    return _pair(request, a, b).to_dict()
+async def compare(request: Request, a: str, b: str) -> Response:
+    """B against A: what `vgc compare A B --json` prints (computed in a worker process:
+    two 30-minute recordings take seconds)."""
+    return Response(await _compare(request, a, b, "json"), media_type="application/json")
 
 
 @router.get("/compare.png", response_class=Response, responses=_ERR)
-def compare_png(request: Request, a: str, b: str) -> Response:
+async def compare_png(request: Request, a: str, b: str) -> Response:
     """The comparison figure (the paper's Fig. 8/9/11 layout) as PNG."""
-    comparison = _pair(request, a, b)
-    with tempfile.TemporaryDirectory() as tmp:
-        out = comparison_figure(comparison, Path(tmp) / "compare.png")
-        return Response(out.read_bytes(), media_type="image/png")
+    return Response(await _compare(request, a, b, "png"), media_type="image/png")
 
 
 @router.get("/compare.csv", response_class=Response, responses=_ERR)
-def compare_csv(request: Request, a: str, b: str) -> Response:
+async def compare_csv(request: Request, a: str, b: str) -> Response:
     """The comparison's numbers as CSV: one row per quantity, columns A, B."""
-    d = _pair(request, a, b).to_dict()
-    rows = [("quantity", "A", "B")]
-    for key in ("name", "controller", "path_kind", "status", "duration_s", "steps", "mean_S",
-                "rms_error_m", "max_error_m"):  # fmt: skip
-        rows.append((key, d["a"][key], d["b"][key]))
-    for key in ("lambda_norm", "kp", "kd"):
-        for part in ("min", "max"):
-            rows.append((f"{key}_{part}", d["a"][key][part], d["b"][key][part]))
-    rows.append(("mean_S_reduction_percent", "", d["mean_S_reduction_percent"]))
-    rows.append(("aligned_on", d["aligned_on"], d["aligned_on"]))
-    text = "\n".join(",".join("" if v is None else str(v) for v in row) for row in rows) + "\n"
     name = f"compare_{Path(a).stem}_vs_{Path(b).stem}.csv"
-    return Response(text, media_type="text/csv",
+    return Response(await _compare(request, a, b, "csv"), media_type="text/csv",
                     headers={"Content-Disposition": f'attachment; filename="{name}"'})  # fmt: skip
 
 

@@ -14,8 +14,7 @@ from vgc_core.planning import DURATION_MAX_S, RATE_RANGE_HZ
 
 from .. import jobs
 from ..errors import ErrorBody
-from ..models import TrialCreate
-from .trials import spec_from
+from ..models import TrialCreate, json_body
 
 router = APIRouter(prefix="/api", tags=["paths"])
 CSV_MAX_BYTES = 1_500_000
@@ -61,14 +60,16 @@ async def parse_waypoints(request: Request) -> dict[str, object]:
     return _json(await request.app.state.work.run(jobs.parse_csv, body))
 
 
-@router.post("/plan", responses={422: {"model": ErrorBody}, 503: {"model": ErrorBody}})
-async def plan(body: TrialCreate, request: Request) -> Response:
-    """Plan a trial without running it: the desired tip path (at most 1000 points), its
-    length and duration, or the reason it cannot run (unreachable, bad values).
-    Planned in a worker process, so a long plan never delays the emergency stop."""
-    spec = spec_from(body)
+@router.post("/plan", responses={422: {"model": ErrorBody}, 503: {"model": ErrorBody}},
+             openapi_extra=json_body(TrialCreate))  # fmt: skip
+async def plan(request: Request) -> Response:
+    """Plan a trial without running it (the body is a ``TrialCreate``): the desired tip
+    path (at most 1000 points), its length and duration, or the reason it cannot run
+    (unreachable, bad values). Parsed and planned in a worker process, so a long plan
+    never delays the emergency stop."""
     geometry = request.app.state.manager.geometry
-    return _json(await request.app.state.work.run(jobs.plan_preview, geometry, spec))
+    body = await request.body()
+    return _json(await request.app.state.work.run(jobs.plan_preview, geometry, body))
 
 
 def _json(body: bytes) -> Response:

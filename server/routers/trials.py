@@ -5,12 +5,13 @@ from __future__ import annotations
 import asyncio
 import time
 
+import orjson
 from fastapi import APIRouter, Request
+from fastapi.responses import Response
 
-from vgc_core.spec import TrialSpec
-
+from .. import jobs
 from ..errors import ErrorBody
-from ..models import EstopPublic, TrialCreate, TrialPublic
+from ..models import EstopPublic, TrialCreate, TrialPublic, json_body
 
 router = APIRouter(prefix="/api", tags=["trials"])
 _ERRORS = {
@@ -21,24 +22,16 @@ _ERRORS = {
 }
 
 
-def spec_from(body: TrialCreate) -> TrialSpec:
-    """The API's trial body as the core's TrialSpec (the CLI builds the same object)."""
-    p, g = body.path, body.gains
-    tup = lambda v: None if v is None else tuple(v)  # noqa: E731
-    return TrialSpec(
-        path=p.kind, controller=body.controller, kp=g.kp, ki=g.ki, kd=g.kd, k1=g.k1, k2=g.k2,
-        duration_s=body.duration_s, rate_hz=body.rate_hz, error_source=body.error_source,
-        start=tup(p.start), end=tup(p.end), radius_m=p.radius_m,
-        displacement_m=tup(p.displacement_m),
-        points_m=None if p.points_m is None else tuple(tuple(q) for q in p.points_m),
-        times_s=tup(p.times_s),
-    )  # fmt: skip
-
-
-@router.post("/trials", response_model=TrialPublic, status_code=201, responses=_ERRORS)
-def create_trial(body: TrialCreate, request: Request) -> dict[str, object]:
-    """Start a trial (one at a time). Gains default to the paper's for the path."""
-    return request.app.state.manager.start(spec_from(body), record=body.record).to_public()
+@router.post("/trials", response_model=TrialPublic, status_code=201, responses=_ERRORS,
+             openapi_extra=json_body(TrialCreate))  # fmt: skip
+async def create_trial(request: Request) -> Response:
+    """Start a trial (one at a time): the body is a ``TrialCreate``; gains default to the
+    paper's for the path. The body is parsed in a worker process and the trial planned
+    in the robot process, so neither holds up the event loop (and the emergency stop)."""
+    state = request.app.state
+    spec, record = await state.work.run(jobs.parse_trial, await request.body())
+    trial = await asyncio.to_thread(state.manager.start, spec, record)
+    return Response(orjson.dumps(trial.to_public()), 201, media_type="application/json")
 
 
 @router.get("/trials", response_model=list[TrialPublic])

@@ -78,11 +78,12 @@ def wait_text(page, selector: str, pattern: str, timeout_s: float = 60) -> str:
     raise AssertionError(f"{selector} never matched {pattern!r}; last text {text!r}")
 
 
-def fill_trial(page, path: str, controller: str, duration: float) -> None:
+def fill_trial(page, path: str, controller: str, duration: float,
+               status: str = "Reachable") -> None:  # fmt: skip
     page.select_option("#f-path", path)
     page.check(f"input[name=controller][value={controller}]")
     page.fill("#f-duration", str(duration))
-    wait_text(page, "#plan-status", "Reachable")
+    wait_text(page, "#plan-status", status)
 
 
 def test_the_form_is_prefilled_with_the_papers_gains_for_each_path(browser_page, lab):
@@ -312,12 +313,13 @@ def test_no_console_errors_and_the_layout_holds_at_1920(browser_page):
 
 
 def test_a_server_with_a_token_asks_for_it_once_and_then_runs_the_trial(browser, tmp_path):
-    server = start_server(tmp_path, "--token", "lab-token-1234")
+    server = start_server(tmp_path, env={"VGC_TOKEN": "lab-token-1234"})
     page = browser.new_page(viewport={"width": 1280, "height": 800})
     try:
         page.goto(server.url + "/")
         page.wait_for_selector("body[data-ready=true]", timeout=30_000)
-        fill_trial(page, "circle", "vg", 1)
+        # Even the preview needs the token: the form says so and leaves Start enabled.
+        fill_trial(page, "circle", "vg", 1, status="needs this server's token")
         asked: list[str] = []
 
         def answer(dialog) -> None:
@@ -328,6 +330,7 @@ def test_a_server_with_a_token_asks_for_it_once_and_then_runs_the_trial(browser,
         page.click("#start")
         wait_text(page, "#notice-text", "Token saved")
         assert asked and "token" in asked[0].lower()
+        wait_text(page, "#plan-status", "Reachable")  # the preview ran again, with it
         assert server.client().get("/api/trials").json() == []  # refused without it
         page.click("#start")
         wait_text(page, "#trial-state", "completed", 60)
