@@ -31,27 +31,33 @@ async def create_trial(request: Request) -> Response:
     state = request.app.state
     spec, record = await state.work.run(jobs.parse_trial, await request.body())
     trial = await asyncio.to_thread(state.manager.start, spec, record)
-    return Response(orjson.dumps(trial.to_public()), 201, media_type="application/json")
+    return _json(trial.to_public(), 201)
+
+
+def _json(value: object, status: int = 200) -> Response:
+    """Encoded here, in a worker thread (orjson, ~10x json): a trial's spec can hold
+    20,000 waypoints, and FastAPI would encode it on the event loop."""
+    return Response(orjson.dumps(value), status, media_type="application/json")
 
 
 @router.get("/trials", response_model=list[TrialPublic])
-def list_trials(request: Request) -> list[dict[str, object]]:
+def list_trials(request: Request) -> Response:
     """Every trial this server has run, oldest first."""
-    return [t.to_public() for t in request.app.state.manager.list()]
+    return _json([t.to_public() for t in request.app.state.manager.list()])
 
 
 @router.get("/trials/{trial_id}", response_model=TrialPublic,
             responses={404: {"model": ErrorBody}})  # fmt: skip
-def get_trial(trial_id: str, request: Request) -> dict[str, object]:
-    return request.app.state.manager.get(trial_id).to_public()
+def get_trial(trial_id: str, request: Request) -> Response:
+    return _json(request.app.state.manager.get(trial_id).to_public())
 
 
 @router.post("/trials/{trial_id}/stop", response_model=TrialPublic,
              responses={404: {"model": ErrorBody}, 401: {"model": ErrorBody}})  # fmt: skip
-def stop_trial(trial_id: str, request: Request) -> dict[str, object]:
+def stop_trial(trial_id: str, request: Request) -> Response:
     """End the trial at its next 10 ms block, or before it moves if it is still
     planning; its recording is kept. ``message`` says what the stop did."""
-    return request.app.state.manager.stop(trial_id).to_public()
+    return _json(request.app.state.manager.stop(trial_id).to_public())
 
 
 ESTOP_CONFIRM_S = 0.5
