@@ -52,8 +52,19 @@ def _row(name: str, values: list[float]) -> str:
             f"max {max(values):7.1f} ms")  # fmt: skip
 
 
+def _start_trial(c: httpx.Client) -> dict:
+    """A 30 s circle, retried while a respawning robot process refuses it (503/409)."""
+    deadline = time.monotonic() + 60
+    while True:
+        r = c.post("/api/trials", json={"path": {"kind": "circle"}, "duration_s": 30})
+        if r.status_code == 201 or time.monotonic() > deadline:
+            r.raise_for_status()
+            return r.json()
+        time.sleep(0.1)
+
+
 def _one_stop(server, c: httpx.Client) -> tuple[float, float, float]:
-    trial = c.post("/api/trials", json={"path": {"kind": "circle"}, "duration_s": 30}).json()
+    trial = _start_trial(c)
     time.sleep(0.5)
     wall = time.time_ns()
     sent, answer, answered = estop_raw(server.port)
@@ -80,7 +91,7 @@ def _storm(server, stop: threading.Event) -> None:
     threads = [threading.Thread(target=hammer, daemon=True) for _ in range(16)]
     for t in threads:
         t.start()
-    while not stop.wait(3.0):
+    while not stop.wait(5.0):
         try:
             pid = httpx.get(server.url + "/api/robot", timeout=30).json()["robot_process"]["pid"]
             os.kill(pid, signal.SIGKILL)

@@ -16,6 +16,7 @@ signal handler or any thread, whatever else is happening.
 
 from __future__ import annotations
 
+import asyncio
 import dataclasses
 import itertools
 import threading
@@ -32,6 +33,7 @@ from vgc_core.spec import TrialSpec
 
 from .errors import RobotProcessDied, TrialConflict, UnknownTrial
 from .robot import EstopAck, RobotProcess, TrialStarted
+from .robot.handle import DESCRIBE_TIMEOUT_S
 from .settings import Settings
 from .telemetry import TelemetryHub
 
@@ -132,7 +134,25 @@ class TrialManager:
     def describe(self) -> dict[str, object]:
         """The backend's name, description and the arm's configuration (rad): during a
         trial the configuration of its newest block."""
-        robot = {"backend": self.robot.backend_name, **self.robot.describe()}
+        return self._described(self.robot.describe())
+
+    async def describe_async(self) -> dict[str, object]:
+        """``describe`` for an async handler: from the cache or one shared request, no
+        worker thread (fifty pollers of /api/robot must not crowd the emergency stop)."""
+        try:
+            future = asyncio.wrap_future(self.robot.describe_future())
+        except RobotProcessDied:
+            return await asyncio.to_thread(self.describe)  # it may have to respawn
+        try:  # shielded: the request is shared with other callers
+            answer = await asyncio.wait_for(asyncio.shield(future), DESCRIBE_TIMEOUT_S)
+        except TimeoutError:
+            raise RobotProcessDied(
+                f"the robot process did not answer within {DESCRIBE_TIMEOUT_S:.0f} s"
+            ) from None
+        return self._described(answer)
+
+    def _described(self, answer: dict[str, object]) -> dict[str, object]:
+        robot = {"backend": self.robot.backend_name, **answer}
         newest = self._newest_config
         if self.current is not None and newest is not None:
             robot["config"] = [float(v) for v in newest]

@@ -218,6 +218,8 @@ class RobotProcess:
         self._child: _Child | None = None
         self._geometry: Geometry | None = None
         """Known once the first process was ready: fixed for the server's life."""
+        self._info: Ready | None = None
+        """The newest process's Ready (backend name, scheduling), once known."""
         self._closing = False
         self.restarts = 0
         self._describe_lock = threading.Lock()
@@ -255,6 +257,7 @@ class RobotProcess:
                 f"the robot process did not get ready within {READY_TIMEOUT_S:.0f} s"
             ) from None
         self._geometry = ready.geometry
+        self._info = ready
         return ready
 
     def ensure_ready(self) -> None:
@@ -280,7 +283,8 @@ class RobotProcess:
 
     @property
     def backend_name(self) -> str:
-        return self._ready().backend
+        info = self._info
+        return info.backend if info is not None else self._ready().backend
 
     @property
     def priority(self) -> str:
@@ -296,23 +300,44 @@ class RobotProcess:
         """The backend's description and the arm's configuration (rad), at most
         ``max_age_s`` old: concurrent callers share one request, so fifty clients
         polling /api/robot cost the robot process a few answers a second."""
-        child = self._running()
-        with self._describe_lock:
-            cached = self._described
-            if cached is not None and time.monotonic() - cached[0] <= max_age_s:
-                return cached[1]
-            future = self._describing
-            if future is None or future.done():
-                future = self._describing = child.request(Describe)
+        self._running()
         try:
-            answer = future.result(DESCRIBE_TIMEOUT_S)
+            return self.describe_future(max_age_s).result(DESCRIBE_TIMEOUT_S)
         except FutureTimeout:
             raise RobotProcessDied(
                 f"the robot process did not answer within {DESCRIBE_TIMEOUT_S:.0f} s"
             ) from None
+
+    def describe_future(self, max_age_s: float = DESCRIBE_MAX_AGE_S) -> Future:
+        """``describe`` as a future, already done when the cached answer is fresh
+        enough, so an async handler awaits it without a worker thread. It never spawns
+        a robot process nor waits for a lock held across I/O: with none alive it fails
+        with RobotProcessDied (``describe`` respawns)."""
         with self._describe_lock:
-            self._described = (time.monotonic(), answer)
-        return answer
+            cached = self._described
+            if cached is not None and time.monotonic() - cached[0] <= max_age_s:
+                done: Future = Future()
+                done.set_result(cached[1])
+                return done
+            future = self._describing
+            if future is None or future.done():
+                child = self._child
+                if child is None or not child.alive:
+                    raise RobotProcessDied("the robot process is not running")
+                future = self._describing = child.request(Describe)
+                future.add_done_callback(self._remember)
+        return future
+
+    @property
+    def alive(self) -> bool:
+        """A robot process is running (it may still be getting ready)."""
+        child = self._child
+        return child is not None and child.alive
+
+    def _remember(self, future: Future) -> None:
+        if not future.cancelled() and future.exception() is None:
+            with self._describe_lock:
+                self._described = (time.monotonic(), future.result())
 
     # -- commands -----------------------------------------------------------------------
     def start_trial(self, trial_id: str, spec: TrialSpec, record: bool, estop_seq: int) -> Future:

@@ -34,11 +34,12 @@ def scene(request: Request) -> dict[str, object]:
 
 
 @router.get("/robot", response_model=RobotPublic)
-def robot(request: Request) -> dict[str, object]:
-    """The robot: geometry, backend description and whether a trial is running."""
+async def robot(request: Request) -> dict[str, object]:
+    """The robot: geometry, backend description and whether a trial is running
+    (answered from a 100 ms cache, on the event loop, without a worker thread)."""
     manager = request.app.state.manager
+    robot = await manager.describe_async()
     current = manager.current
-    robot = manager.describe()
     return {
         "backend": robot["backend"],
         "geometry": manager.geometry.to_dict(),
