@@ -70,6 +70,8 @@ def _one_stop(server, c: httpx.Client) -> tuple[float, float, float]:
     sent, answer, answered = estop_raw(server.port)
     done = wait_status(c, trial["id"], timeout=60)
     assert done["status"] == "aborted", done
+    if answer["zeroed_ns"] is None and "robot process exited" in done["result"]["reason"]:
+        raise LookupError("the storm killed the robot process under the trial first")
     with Recording.open(server.recordings / trial["recording"]) as rec:
         t0 = int(rec.metadata["start_time_ns"])
         last = float(rec.state().t[-1]) if done["result"]["steps"] else 0.0
@@ -118,7 +120,7 @@ def measure(server, kind: str, stops: int) -> tuple[list[float], list[float], li
             for _ in range(stops):
                 try:
                     z, a, s = _one_stop(server, c)
-                except (AssertionError, httpx.HTTPError, KeyError) as err:
+                except (AssertionError, httpx.HTTPError, KeyError, LookupError) as err:
                     if kind != "respawn storm":
                         raise
                     print(f"  (a stop lost to the storm: {err})", flush=True)

@@ -9,6 +9,7 @@ is closed), ends the robot process and the worker pool.
 from __future__ import annotations
 
 import asyncio
+import gc
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
@@ -44,6 +45,11 @@ def create_app(settings: Settings) -> FastAPI:
             scene = ArmScene(await asyncio.to_thread(lambda: manager.geometry))
         app.state.scene = scene
         manager.scene = scene
+        # Everything loaded so far lives as long as the server: keep the collector from
+        # walking it again in every full collection (one took ~140 ms of the event loop,
+        # an emergency stop waiting behind it; bench/bench_estop.py).
+        gc.collect()
+        gc.freeze()
         try:
             yield
         finally:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import contextlib
 import os
 
-__all__ = ["Scheduling", "FIFO_PRIORITY", "NICE", "name_process"]
+__all__ = ["Scheduling", "FIFO_PRIORITY", "NICE", "name_process", "die_with_parent"]
 
 FIFO_PRIORITY = 10
 NICE = -10
@@ -37,6 +37,19 @@ def name_process(name: str) -> None:
 
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(15, name.encode()[:15], 0, 0, 0)  # PR_SET_NAME
+
+
+def die_with_parent() -> None:
+    """Have the kernel kill the calling process when its parent ends (PR_SET_PDEATHSIG),
+    however the parent ends: a worker must never outlive the server that started it."""
+    with contextlib.suppress(Exception):
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+        if os.getppid() == 1:  # the parent ended before the call
+            os._exit(0)
 
 
 class Scheduling:

@@ -84,6 +84,9 @@ class EstopReceipt:
     trial: Trial | None
     sent: bool
     requested_ns: int
+    robot_ready: bool = True
+    """False: no robot process had its backend yet, so nothing was driven (the stop
+    waits in its channel and aborts whatever trial it was about to run)."""
 
 
 def _result_dict(result: TrialResult | None) -> dict[str, object] | None:
@@ -270,10 +273,11 @@ class TrialManager:
             self._estop_count += 1
             seq = self._estop_count
             trial = self.current
+        ready = self.robot.ready
         sent = self.robot.emergency_stop(seq, reason)
-        if not sent:
+        if not sent and ready:
             self.robot.kill()  # stuck or gone: its port closes, the board's watchdog stops
-        return EstopReceipt(seq, trial, sent, requested)
+        return EstopReceipt(seq, trial, sent, requested, ready)
 
     def estop_ack(self, seq: int) -> EstopAck | None:
         """The robot process's acknowledgement of emergency stop ``seq``, if it came."""

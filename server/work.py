@@ -9,7 +9,8 @@ Bounded: at most ``workers`` jobs run at once and ``queue`` more wait; beyond th
 request is refused at once with 503 and a Retry-After, rather than piling up. The
 workers start on the first heavy request (most servers never need them), with the
 ``spawn`` method (never fork a threaded server), at a low priority (nice 10), so even
-when they run they take the CPU after the web process and the robot process.
+when they run they take the CPU after the web process and the robot process. They die
+with the web process, however it ends (PR_SET_PDEATHSIG).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from typing import Any
 
 from . import jobs
 from .errors import ServerBusy
-from .realtime import name_process
+from .realtime import die_with_parent, name_process
 
 __all__ = ["WorkPool", "ServerBusy", "WORKER_NICE"]
 
@@ -35,6 +36,7 @@ WORKER_NICE = 10
 
 def _init_worker() -> None:
     name_process("vgc-work")
+    die_with_parent()
     with contextlib.suppress(OSError):
         os.nice(WORKER_NICE)
 

@@ -334,6 +334,15 @@ class RobotProcess:
         child = self._child
         return child is not None and child.alive
 
+    @property
+    def ready(self) -> bool:
+        """A robot process is running and has its backend (it may drive the robot).
+        Before that nothing is driven: it has not opened the robot's port yet."""
+        child = self._child
+        return child is not None and child.alive and child.ready.done() and (
+            child.ready.exception() is None
+        )  # fmt: skip
+
     def _remember(self, future: Future) -> None:
         if not future.cancelled() and future.exception() is None:
             with self._describe_lock:

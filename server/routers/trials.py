@@ -77,15 +77,21 @@ async def emergency_stop(request: Request) -> dict[str, object]:
     """
     manager = request.app.state.manager
     receipt = manager.emergency_stop()
+    waiting = receipt.sent and receipt.robot_ready
     deadline = time.monotonic() + ESTOP_CONFIRM_S
-    ack = manager.estop_ack(receipt.seq) if receipt.sent else None
-    while receipt.sent and ack is None and time.monotonic() < deadline:
+    ack = manager.estop_ack(receipt.seq) if waiting else None
+    while waiting and ack is None and time.monotonic() < deadline:
         await asyncio.sleep(0.001)
         ack = manager.estop_ack(receipt.seq)
-    if ack is None and receipt.sent:
+    if ack is None and waiting:
         manager.estop_unconfirmed()
     trial = receipt.trial
-    if ack is not None:
+    if not receipt.robot_ready:
+        message = (
+            "no robot process was ready, so nothing was driven: the stop waits for the one "
+            "starting and aborts any trial it was about to run"
+        )
+    elif ack is not None:
         took = (ack.zeroed_ns - receipt.requested_ns) / 1e6
         what = f"trial {trial.id} aborted" if trial is not None else "no trial was running"
         message = f"outputs zeroed by the robot process {took:.1f} ms after the request; {what}"
@@ -95,7 +101,7 @@ async def emergency_stop(request: Request) -> dict[str, object]:
             "port is closed, so the board's watchdog zeroes the motors"
         )
     return {
-        "outputs_zeroed": ack is not None,
+        "outputs_zeroed": ack is not None or not receipt.robot_ready,
         "message": message,
         "trial": trial.to_public() if trial is not None else None,
         "requested_ns": receipt.requested_ns,
