@@ -9,8 +9,11 @@ otherwise it runs as fast as the backend allows.
 
 Stopping: ``stop()`` ends the trial at the next block boundary with status
 "stopped"; ``abort(reason)`` zeroes the outputs at once and ends it "aborted". Both
-are safe to call from another thread. A backend fault zeroes the outputs and ends
-the trial "aborted" with the fault's message; whatever was recorded up to it stays.
+are safe to call from another thread, also before ``run()`` starts (the server's stop
+during planning): then ``run()`` returns at once without preparing the backend, which
+on hardware would move the arm to the start. A backend fault zeroes the outputs and
+ends the trial "aborted" with the fault's message; whatever was recorded up to it
+stays.
 """
 
 from __future__ import annotations
@@ -164,12 +167,17 @@ class ControlLoop:
         self._stop.set()
 
     def abort(self, reason: str) -> None:
-        """Zero the outputs now and end the trial (status 'aborted')."""
+        """Zero the outputs now and end the trial (status 'aborted').
+
+        The stop flag is raised before the outputs are zeroed: were it raised after, a
+        block ending while this thread is between the two would find no stop request
+        and start the next block, commanding voltages again after the zeroing.
+        """
         with self._lock:
             if self._abort_reason is None:
                 self._abort_reason = reason
-        self.backend.zero_outputs()
         self._stop.set()
+        self.backend.zero_outputs()
 
     @property
     def progress(self) -> float:
@@ -180,6 +188,8 @@ class ControlLoop:
         """Run the trial to its end, a stop, an abort or a backend fault."""
         plan = self.plan
         stats = _Stats()
+        if self._stop.is_set():  # stopped or aborted before it began: nothing may move
+            return self._result(*self._stopped_status(), stats)
         try:  # a hardware backend connects and moves to the start here
             preload = self.backend.prepare(plan)
         except BackendFault as fault:

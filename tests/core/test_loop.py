@@ -7,6 +7,7 @@ import threading
 import numpy as np
 import pytest
 
+from tests.core.held_backend import ZERO, HeldBackend, wait_until
 from vgc_core import (
     CirclePath,
     Controller,
@@ -75,15 +76,100 @@ def test_stop_from_another_thread_ends_with_stopped(circle_plan):
     assert 0 < result.steps < circle_plan.steps
 
 
-def test_abort_zeroes_outputs_and_says_why(circle_plan):
-    sim = Simulator()
-    zeroed = []
-    sim.zero_outputs = lambda: zeroed.append(True)  # type: ignore[method-assign]
-    loop = ControlLoop(sim, Controller(paper_gains("circle", "pid")), circle_plan, realtime=True)
-    threading.Timer(0.1, loop.abort, args=("emergency stop pressed",)).start()
-    result = loop.run()
+def _run_in_thread(loop: ControlLoop) -> tuple[threading.Thread, list, threading.Event]:
+    results: list = []
+    done = threading.Event()
+
+    def target() -> None:
+        try:
+            results.append(loop.run())
+        finally:
+            done.set()
+
+    thread = threading.Thread(target=target, daemon=True)
+    thread.start()
+    return thread, results, done
+
+
+def _held_loop(circle_plan, backend: HeldBackend) -> ControlLoop:
+    # 10 steps per block; not realtime, so blocks follow each other at once
+    return ControlLoop(backend, Controller(paper_gains("circle", "pid")), circle_plan,
+                       block_s=0.01)  # fmt: skip
+
+
+def test_abort_zeroes_the_outputs_inside_the_running_block_and_nothing_moves_after(circle_plan):
+    """abort() itself zeroes the outputs, while a block is still running (on a robot:
+    mid-motion), not the loop once that block has returned; no block starts after."""
+    backend = HeldBackend(hold_block=2)
+    loop = _held_loop(circle_plan, backend)
+    thread, results, _done = _run_in_thread(loop)
+    assert backend.held.wait(10), backend.whats()
+    loop.abort("emergency stop pressed")  # from this thread, while block 2 runs
+    zeroed = backend.index("zero_outputs")  # already, with block 2 still held
+    assert "block_returned[2]" not in backend.whats()
+    backend.release.set()
+    thread.join(10)
+    assert zeroed < backend.index("block_returned", 2)
+    assert backend.commands_after_first_zero() == [], backend.whats()
+    assert "run_block[3]" not in backend.whats()
+    result = results[0]
     assert result.status == "aborted" and result.reason == "emergency stop pressed"
-    assert zeroed
+    assert result.steps == 3 * loop.block_steps  # blocks 0, 1 and the held one
+
+
+def test_an_abort_preempted_right_after_zeroing_still_lets_no_block_start(circle_plan):
+    """The aborting thread may lose the CPU just after zero_outputs: the loop must
+    already know it is stopping, or it starts the next block and moves again."""
+    backend = HeldBackend(hold_block=1)
+    loop = _held_loop(circle_plan, backend)
+    thread, results, done = _run_in_thread(loop)
+
+    def preempted() -> None:  # zeroed; now the loop thread runs on while this one waits
+        backend.release.set()
+        wait_until(lambda: done.is_set() or "run_block[2]" in backend.whats(), 10,
+                   "the loop neither ended nor started another block")  # fmt: skip
+
+    assert backend.held.wait(10), backend.whats()
+    backend.on_zero = preempted
+    loop.abort("emergency stop pressed")
+    thread.join(10)
+    assert "run_block[2]" not in backend.whats(), backend.whats()
+    assert backend.commands_after_first_zero() == []
+    assert results[0].status == "aborted" and results[0].steps == 2 * loop.block_steps
+
+
+def test_stop_ends_at_the_block_boundary_then_zeroes(circle_plan):
+    backend = HeldBackend(hold_block=2)
+    loop = _held_loop(circle_plan, backend)
+    thread, results, _done = _run_in_thread(loop)
+    assert backend.held.wait(10), backend.whats()
+    loop.stop()
+    backend.release.set()
+    thread.join(10)
+    assert backend.whats()[-2:] == ["block_returned[2]", "zero_outputs"], backend.whats()
+    assert backend.commands_after_first_zero() == []
+    assert results[0].status == "stopped" and results[0].steps == 3 * loop.block_steps
+
+
+@pytest.mark.parametrize("how", ["stop", "abort"])
+def test_stop_or_abort_before_the_run_prepares_nothing(circle_plan, how):
+    """The server's stop during planning: the loop exists, run() has not started. A
+    hardware backend's prepare() moves the arm to the start, so it must not be called."""
+    backend = HeldBackend()
+    loop = _held_loop(circle_plan, backend)
+    if how == "stop":
+        loop.stop()
+    else:
+        loop.abort("emergency stop")
+    result = loop.run()
+    assert "prepare" not in backend.whats() and "run_block[0]" not in backend.whats()
+    assert all(c.volts == ZERO for c in backend.calls)
+    assert result.steps == 0 and result.duration_s == 0.0
+    if how == "stop":
+        assert result.status == "stopped" and result.reason == "stopped on request"
+    else:
+        assert result.status == "aborted" and result.reason == "emergency stop"
+        assert backend.whats() == ["zero_outputs"]  # by abort() itself
 
 
 def test_unstable_gains_are_aborted_by_the_safety_limit(circle_plan):
