@@ -69,9 +69,13 @@ def test_trial_completes_and_result_matches_the_samples(circle_plan, kind):
 def test_stop_from_another_thread_ends_with_stopped(circle_plan):
     loop = ControlLoop(Simulator(), Controller(paper_gains("circle", "vg")), circle_plan,
                        realtime=True)  # fmt: skip
-    timer = threading.Timer(0.2, loop.stop)
-    timer.start()
+    first_block = threading.Event()
+    loop.subscribe(lambda _block: first_block.set())
+    # Once the trial runs (not on a timer: a cold compile can outlast any delay).
+    stopper = threading.Thread(target=lambda: first_block.wait(60) and loop.stop())
+    stopper.start()
     result = loop.run()
+    stopper.join()
     assert result.status == "stopped"
     assert 0 < result.steps < circle_plan.steps
 
