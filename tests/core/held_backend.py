@@ -116,12 +116,3 @@ class HeldBackend:
         with self._lock:
             later = self.calls[first + 1 :]
         return [c for c in later if any(v != 0.0 for v in c.volts)]
-
-
-def wait_until(condition: Callable[[], bool], timeout_s: float, what: str) -> None:
-    """Poll ``condition`` until it holds; AssertionError naming ``what`` at the deadline."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"{what}: not within {timeout_s:g} s")
-        time.sleep(0.001)

@@ -7,7 +7,8 @@ import threading
 import numpy as np
 import pytest
 
-from tests.core.held_backend import ZERO, HeldBackend, wait_until
+from tests.core.held_backend import ZERO, HeldBackend
+from tests.waiting import wait_until
 from vgc_core import (
     CirclePath,
     Controller,
