@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import os
 import random
+import subprocess
+import sys
 import time
 
 import numpy as np
 import pytest
 import serial
 
+from tests.serial.conftest import read_command_log
 from vgc_core import rod_lengths
 from vgc_core import serial_protocol as sp
 from vgc_core.backends.rig import RigFaults, VirtualRig, parse_fault
@@ -186,3 +190,89 @@ def test_with_a_two_mass_drive_the_encoders_read_the_motor_side():
     d.sim.reset(np.array([0.0, -0.2, 0.0, 0.3]))
     direct = (np.array(d._raw_counts()) / d.counts_per_m) + d.rod_zero_m
     assert np.abs(direct - rod_lengths(d.geometry, d.sim.state[:4])).max() <= 0.5e-6 + 1e-12
+
+
+def test_vgc_rig_loads_its_compiled_code_before_it_prints_its_address():
+    """A host may send Hello the moment the address appears; loading (or, with an empty
+    cache, compiling for a minute) after that left the Hello unanswered. Numba reports
+    each cache load and save (NUMBA_DEBUG_CACHE): none may follow the address, however
+    the rig is then used."""
+    env = {**os.environ, "NUMBA_DEBUG_CACHE": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "vgc_cli", "rig"], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True, env=env)  # fmt: skip
+    try:
+        lines = []
+        while not (lines and lines[-1].startswith("/dev/")):  # the cache reports, the address
+            line = proc.stdout.readline()
+            assert line, f"vgc rig ended without an address: {lines[-5:]}"
+            lines.append(line.strip())
+        link = Link(lines[-1])
+        ack = link.ask(sp.Hello(protocol_version=1, watchdog_ms=1000), sp.HelloAck, 0.25)
+        link.ask(sp.Home(), sp.Ack)
+        first = link.ask(sp.SetVoltages(volts=(0.5,) * 6), sp.Telemetry)
+        t = first
+        while t.board_time_us - first.board_time_us < 100_000:  # 0.1 s of the arm moving
+            t = link.ask(sp.SetVoltages(volts=(0.5,) * 6), sp.Telemetry)
+        link.port.close()
+    finally:
+        proc.terminate()
+        rest, _ = proc.communicate(timeout=30)
+    after = [line for line in rest.splitlines() if line.startswith("[cache]")]
+    assert ack.motors == 6 and t.status & sp.ST_OUTPUTS_ON
+    assert after == [], after[:4]
+
+
+def test_the_command_log_has_every_command_as_received(tmp_path):
+    log = tmp_path / "commands.jsonl"
+    r = VirtualRig(seed=1, voltage_limit_v=2.0, command_log=log)
+    address = r.open_pty()
+    r.start()
+    link = Link(address)
+    try:
+        ack = link.ask(sp.Hello(protocol_version=1, watchdog_ms=1000), sp.HelloAck)
+        assert ack.voltage_limit_v == 2.0  # announced
+        link.ask(sp.SetVoltages(volts=(3.0, -0.5, 0.0, 0.0, 0.0, 0.0)), sp.Telemetry)
+        assert np.allclose(r.outputs, (2.0, -0.5, 0, 0, 0, 0))  # clamped to its limit
+        link.ask(sp.Heartbeat(), sp.Ack)
+        before = time.monotonic()
+        link.ask(sp.SetVoltages(volts=(1.0,) * 6), sp.Telemetry)
+    finally:
+        link.port.close()
+        r.stop()
+    entries = read_command_log(log)
+    assert [(e["seq"], e["type"]) for e in entries] == [
+        (0, "Hello"), (1, "SetVoltages"), (2, "Heartbeat"), (3, "SetVoltages")
+    ]  # fmt: skip
+    assert entries[1]["volts"] == [3.0, -0.5, 0.0, 0.0, 0.0, 0.0]  # as sent, not clamped
+    assert entries[1]["applied"] and entries[3]["applied"]
+    assert entries[0]["t"] <= entries[1]["t"] <= entries[2]["t"] <= before <= entries[3]["t"]
+
+
+def test_a_latched_fault_shows_in_the_command_log_as_not_applied(tmp_path):
+    log = tmp_path / "commands.jsonl"
+    r = VirtualRig(seed=1, command_log=log)
+    address = r.open_pty()
+    r.start()
+    link = Link(address)
+    try:
+        link.ask(sp.Hello(protocol_version=1, watchdog_ms=1000), sp.HelloAck)
+        link.ask(sp.SetRodSetpoints(lengths_m=(0.9,) * 6), sp.Telemetry)  # latches OTHER
+        link.ask(sp.SetVoltages(volts=(1.0,) * 6), sp.Telemetry)
+    finally:
+        link.port.close()
+        r.stop()
+    last = read_command_log(log)[-1]
+    assert last["type"] == "SetVoltages" and last["applied"] is False
+
+
+@pytest.mark.parametrize("option,value,message", [
+    ("--voltage-limit", "0", "--voltage-limit 0.0 is not allowed: above 0 and at most 1000 V"),
+    ("--voltage-limit", "nan", "--voltage-limit nan is not allowed"),
+    ("--log-commands", "/nonexistent/commands.jsonl",
+     "--log-commands /nonexistent/commands.jsonl: cannot write it"),
+], ids=["zero-voltage", "nan-voltage", "unwritable-log"])  # fmt: skip
+def test_rig_options_are_refused_in_words(option, value, message):
+    proc = subprocess.run([sys.executable, "-m", "vgc_cli", "rig", option, value],
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+    assert proc.stdout == ""  # no address: nothing to connect to

@@ -6,7 +6,9 @@ voltages (held between commands), the plant integrates to the wall clock in 1 ms
 encoders quantise rod lengths to ``counts_per_m``, and a tracker samples the tip at
 ``tracker_hz`` with Gaussian noise and its own timestamps. The board's watchdog zeroes
 the outputs and latches a fault when commands stop. Faults can be injected (``RigFaults``)
-so that the host's handling of each is tested without hardware.
+so that the host's handling of each is tested without hardware. Every command the rig
+receives can be logged with its time (``command_log``), so that a test can check what
+the host sent: never a voltage after a zeroing, never one above a limit.
 
 It needs no pyserial: the rig owns the master side of a pty (``os.openpty``) or a
 listening socket; the host opens the other side with pyserial as it would a real board.
@@ -15,6 +17,7 @@ listening socket; the host opens the other side with pyserial as it would a real
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import random
 import select
@@ -23,6 +26,8 @@ import threading
 import time
 import tty
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
@@ -34,6 +39,8 @@ from .simulator import Simulator
 __all__ = ["VirtualRig", "RigFaults", "parse_fault"]
 
 PLANT_STEP_S = 1e-3
+VOLTAGE_LIMIT_MAX_V = 1000.0
+"""Largest voltage limit a rig takes (the servos' own upper bound)."""
 
 
 @dataclass
@@ -87,6 +94,12 @@ def parse_fault(text: str, faults: RigFaults) -> None:
         raise ValueError(f"--fault {text!r} is not allowed: expected one of {FAULT_HELP}") from None
 
 
+def _open_log(path: Path) -> TextIO:
+    """The command log, line-buffered: each command reaches the file as it is handled,
+    for a reader watching it while the rig runs. OSError if it cannot be written."""
+    return open(path, "w", buffering=1, encoding="utf-8")  # noqa: SIM115 - closed by stop()
+
+
 @dataclass
 class _Board:
     """What the board knows and holds (its registers, in SI units)."""
@@ -119,7 +132,12 @@ class VirtualRig:
         voltage_limit_v: float = 24.0,
         faults: RigFaults | None = None,
         seed: int = 0,
+        command_log: str | os.PathLike[str] | None = None,
     ) -> None:
+        if (isinstance(voltage_limit_v, bool) or not isinstance(voltage_limit_v, (int, float))
+                or not 0 < voltage_limit_v <= VOLTAGE_LIMIT_MAX_V):  # fmt: skip
+            raise ValueError(f"voltage_limit_v = {voltage_limit_v!r} is not allowed: a limit above "
+                             f"0 and at most {VOLTAGE_LIMIT_MAX_V:g} V")  # fmt: skip
         self.sim = simulator or Simulator()
         self.geometry: Geometry = self.sim.geometry
         self.counts_per_m = int(counts_per_m)
@@ -151,6 +169,9 @@ class VirtualRig:
         self.vanished = False
         self.events: list[tuple[float, str]] = []
         """(rig time, what happened): watchdog trips, injected faults (for tests)."""
+        self._warm = False
+        self.command_log = None if command_log is None else Path(command_log)
+        self._log = None if command_log is None else _open_log(self.command_log)
 
     # -- transports --------------------------------------------------------------
     def open_pty(self) -> str:
@@ -172,7 +193,30 @@ class VirtualRig:
         return self.address
 
     # -- running -----------------------------------------------------------------
+    def warm_up(self) -> None:
+        """Run once, before serving, the compiled code that handling a command runs (the
+        plant, the encoders, the tracker), leaving the arm and the board as they were.
+
+        A first call compiles it (a minute or more on a slow machine with an empty
+        cache) or loads it from the cache (about a second): inside ``run`` that would
+        leave the host's Hello unanswered and trip the watchdog. So the address is
+        handed out only after this (``start`` and ``vgc rig`` call it first).
+        """
+        if self._warm:
+            return
+        state, time_s = self.sim.state.copy(), self.sim.time_s
+        self.sim.advance(np.zeros(6), PLANT_STEP_S)
+        self.sim.state[:], self.sim.time_s = state, time_s
+        tip = tip_position(self.geometry, self.sim.state[:4])
+        telemetry = sp.Telemetry(board_time_us=0, ack_seq=0, counts=self.counts(),
+                                 tip_m=tuple(float(v) for v in tip), tip_time_us=0,
+                                 status=0)  # fmt: skip
+        sp.FrameDecoder().feed(sp.encode_frame(telemetry, 0))
+        self._warm = True
+
     def start(self) -> None:
+        """Warm up, then serve on a background thread."""
+        self.warm_up()
         self._thread = threading.Thread(target=self.run, name="virtual-rig", daemon=True)
         self._thread.start()
 
@@ -185,9 +229,12 @@ class VirtualRig:
         if self._thread is not None:
             self._thread.join(5)
         self._close()
+        if self._log is not None:
+            self._log.close()
 
     def run(self) -> None:
         """Serve the host until stopped (or until an injected vanish)."""
+        self.warm_up()
         self._t0 = time.monotonic()
         while not self._stop.is_set():
             fd = self._readable_fd()
@@ -364,6 +411,8 @@ class VirtualRig:
     def _handle(self, seq: int, message: sp.Message) -> None:
         """The board's side of docs/serial-protocol.md: one answer per command."""
         b, now = self.board, self.now()
+        if self._log is not None:
+            self._log_command(seq, message)
         if isinstance(message, sp.Hello):
             b.outputs_on, b.volts, b.armed = False, np.zeros(6), False  # Hello: safe state
             if message.protocol_version != sp.PROTOCOL_VERSION:
@@ -405,6 +454,19 @@ class VirtualRig:
             self._send(sp.Ack(acked_seq=seq, acked_type=sp.TYPE_HOME))
         # Board-to-host messages sent to the board are ignored (no answer).
 
+    def _log_command(self, seq: int, message: sp.Message) -> None:
+        """One JSON line per command received (docs/serial-protocol.md, the rig): its
+        time on the machine's monotonic clock (comparable with ``time.monotonic()`` in
+        another process), seq and type; for SetVoltages the six volts as received
+        (before the board's clamp) and whether the board applies them."""
+        entry: dict[str, object] = {"t": time.monotonic(), "seq": seq,
+                                    "type": type(message).__name__}  # fmt: skip
+        if isinstance(message, sp.SetVoltages):
+            entry["volts"] = list(message.volts)
+            entry["applied"] = not self.board.fault
+        with contextlib.suppress(OSError, ValueError):  # a full disk must not stop the board
+            self._log.write(json.dumps(entry) + "\n")
+
     # -- for tests and the CLI -------------------------------------------------------
     @property
     def outputs(self) -> np.ndarray:
@@ -412,6 +474,8 @@ class VirtualRig:
         return self.board.volts.copy() if self.board.outputs_on else np.zeros(6)
 
     def describe(self) -> str:
+        log = f", commands logged to {self.command_log}" if self.command_log else ""
         return (f"virtual rig at {self.address}: {self.counts_per_m:,} counts/m, tracker "
-                f"{self.tracker_hz:g} Hz (noise {self.tracker_noise_m * 1000:g} mm), watchdog "
-                f"{self.board.watchdog_ms} ms, faults: {self.faults.describe()}")  # fmt: skip
+                f"{self.tracker_hz:g} Hz (noise {self.tracker_noise_m * 1000:g} mm), voltage "
+                f"limit {self.voltage_limit_v:g} V, watchdog {self.board.watchdog_ms} ms, "
+                f"faults: {self.faults.describe()}{log}")  # fmt: skip
