@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import serial_protocol as sp
-from ..controllers import C_KI, Controller, PIDGains, ServoSettings, ServoState
+from ..controllers import C_KI, C_UMAX, Controller, PIDGains, ServoSettings, ServoState
 from ..errors import BackendFault, InvalidParameter
 from ..estimation import MeasuredStepWork, _estimate_config, _measured_step
 from ..geometry import Geometry
@@ -35,6 +35,14 @@ from ..planning import TrialPlan
 from .base import SampleBlock
 
 __all__ = ["SerialRobot", "SerialLimits"]
+
+NO_ANSWER_ADVICE = "is it connected and powered, and is this its port?"
+NO_HELLO_ADVICE = (
+    "is it connected, powered and started (a virtual rig prints its address only once "
+    "it answers), and is this its port?"
+)
+"""The first message of a session going unanswered is what a board that is still
+booting (or a rig still compiling) looks like, so the fault says so."""
 
 
 @dataclass(frozen=True)
@@ -54,7 +62,8 @@ class SerialLimits:
     rod_speed_m_s: float = 0.5
     """Fastest plausible rod speed (faster means a glitch or a runaway)."""
     voltage_v: float = 24.0
-    """Largest voltage sent, whatever the controller asks."""
+    """Largest voltage sent, whatever the controller asks. The board's own limit
+    (HelloAck.voltage_limit_v) and the controller's are applied too: the lowest wins."""
     approach_speed_rad_s: float = 0.25
     """Speed of the move from where the arm is to the trial's start configuration."""
 
@@ -92,7 +101,9 @@ class SerialRobot:
         self._wall0 = 0.0
         self._write_lock = threading.Lock()
         self._shut = False
-        """Set by zero_outputs: no further motion command may go out this session."""
+        """Set by zero_outputs: nothing more goes out until the next trial's handshake."""
+        self._voltage_limit = self.limits.voltage_v
+        """The lower of the host's and the board's voltage limits (set by connect)."""
         self._owner: int | None = None
         self._silent_since: float | None = None
         self._used_time: int | None = None
@@ -102,10 +113,16 @@ class SerialRobot:
     # -- connection ------------------------------------------------------------------
     def connect(self) -> sp.HelloAck:
         """Open the port and shake hands: version and capabilities checked, faults
-        cleared, homed; nothing moves before this has succeeded."""
+        cleared, homed; nothing moves before this has succeeded.
+
+        A zero_outputs (an emergency stop) from another thread at any point from the
+        first line on ends the handshake with BackendFault: that is why the session is
+        reopened first, before the seconds a cold compile in the warm-up can take.
+        """
+        with self._write_lock:
+            self._shut = False
         self.close()
-        self._warm_up()
-        self._shut = False
+        self.warm_up()
         self._owner = threading.get_ident()
         try:
             import serial  # pyserial, only here
@@ -119,7 +136,8 @@ class SerialRobot:
         self._decoder = sp.FrameDecoder()
         self._seq_in = sp.SeqCounter()
         hello = self._request(sp.Hello(protocol_version=sp.PROTOCOL_VERSION,
-                                       watchdog_ms=self.watchdog_ms), sp.HelloAck, 1.0)  # fmt: skip
+                                       watchdog_ms=self.watchdog_ms), sp.HelloAck, 1.0,
+                              advice=NO_HELLO_ADVICE)  # fmt: skip
         if hello.protocol_version != sp.PROTOCOL_VERSION:
             self.close()
             raise BackendFault(f"the board speaks protocol {hello.protocol_version}, "
@@ -128,7 +146,12 @@ class SerialRobot:
             self.close()
             raise BackendFault(f"the board has {hello.motors} motors and capabilities "
                                f"{hello.capabilities:#x}; vgc-lab needs 6 motors in voltage mode")  # fmt: skip
+        if not hello.voltage_limit_v > 0:
+            self.close()
+            raise BackendFault(f"the board announces a voltage limit of {hello.voltage_limit_v:g} "
+                               "V; a board that can drive its motors announces one above 0 V")  # fmt: skip
         self.hello = hello
+        self._voltage_limit = min(self.limits.voltage_v, hello.voltage_limit_v)
         self._rod_zero = np.array(hello.rod_zero_m)
         telemetry = self._request(sp.SetVoltages(volts=(0.0,) * 6), sp.Telemetry, 0.5)
         if telemetry.status & sp.ST_FAULT:
@@ -146,9 +169,10 @@ class SerialRobot:
         self.state[:4] = psi
         return hello
 
-    def _warm_up(self) -> None:
+    def warm_up(self) -> None:
         """Run the compiled step once before the port opens: a first call compiles (or
-        loads from cache) for up to seconds, which the board's watchdog would not wait."""
+        loads from cache) for up to seconds, which the board's watchdog would not wait.
+        ``connect`` calls it; tests call it to fill the compile cache."""
         w = self._work
         servo = ServoState()
         psi = np.zeros(4)
@@ -173,9 +197,11 @@ class SerialRobot:
 
     # -- frames ------------------------------------------------------------------------
     def _send(self, message: sp.Message, zero: bool = False) -> int:
+        """Write one frame; after zero_outputs only its own zero command (``zero``)."""
         with self._write_lock:  # zero_outputs may come from another thread (e-stop)
             if self._shut and not zero:
-                raise BackendFault("the outputs were zeroed: this session is over")
+                raise BackendFault("the outputs were zeroed: this session is over, nothing "
+                                   "more is sent until the next trial's handshake")  # fmt: skip
             port = self._port
             if port is None:
                 raise BackendFault(f"the serial port {self.url} is not open")
@@ -188,7 +214,8 @@ class SerialRobot:
         return seq
 
     def _receive(self, kind: type, deadline: float, reply_to: int | None = None,
-                 give_up: bool = True, what: str = "") -> sp.Message | None:  # fmt: skip
+                 give_up: bool = True, what: str = "",
+                 advice: str = NO_ANSWER_ADVICE) -> sp.Message | None:  # fmt: skip
         """The answer of type ``kind`` (to command ``reply_to`` if given: a late answer to
         an earlier command is kept only as a fallback). At the deadline: the newest
         answer seen, else a timeout fault (``give_up``) or None. A board Fault frame
@@ -217,22 +244,20 @@ class SerialRobot:
             if time.perf_counter() > deadline:
                 if newest is not None or not give_up:
                     return newest
-                raise BackendFault(
-                    f"no answer from the board {what} (timeout): is it connected and powered, "
-                    "and is this its port?"
-                )
+                raise BackendFault(f"no answer from the board {what} (timeout): {advice}")
             time.sleep(0.00005)
 
-    def _request(self, message: sp.Message, kind: type, timeout_s: float,
-                 tries: int = 4) -> sp.Message:  # fmt: skip
+    def _request(self, message: sp.Message, kind: type, timeout_s: float, tries: int = 4,
+                 advice: str = NO_ANSWER_ADVICE) -> sp.Message:  # fmt: skip
         """Send and wait for the answer; a lost frame is sent again (set-up messages are
-        idempotent), ``tries`` times within ``timeout_s`` in all."""
+        idempotent), ``tries`` times within ``timeout_s`` in all. ``advice`` ends the
+        fault's message when no answer comes: what the operator should check."""
         what = f"to {type(message).__name__} within {timeout_s * 1000:.0f} ms ({tries} tries)"
         for attempt in range(tries):
             self._send(message)
             deadline = time.perf_counter() + timeout_s / tries
             last = attempt == tries - 1  # the last try raises BackendFault at its deadline
-            answer = self._receive(kind, deadline, give_up=last, what=what)
+            answer = self._receive(kind, deadline, give_up=last, what=what, advice=advice)
             if answer is not None or last:
                 return answer
 
@@ -303,7 +328,7 @@ class SerialRobot:
         approach = Controller(gains, ServoSettings(preload_integral=False))
         self._request(sp.Heartbeat(), sp.Ack, 0.5)  # feed the watchdog after the set-up
         self._wall0 = time.perf_counter()
-        c = approach.packed()
+        c = self._packed(approach)
         for k in range(len(configs)):
             self._step(c, servo, plan.dt, k, rods[k], tips[k], direction[k])
         return servo.integral.copy()
@@ -312,7 +337,7 @@ class SerialRobot:
                   out: SampleBlock) -> None:  # fmt: skip
         if out.first == 0:
             self._wall0 = time.perf_counter()
-        c = controller.packed()
+        c = self._packed(controller)
         for i in range(len(out)):
             k = out.first + i
             lam, kp, kd = self._step(c, servo, plan.dt, k, plan.rods_desired[k],
@@ -329,6 +354,14 @@ class SerialRobot:
         out.x_desired[:] = plan.x_desired[k0 : k0 + n]
         out.rods_desired[:] = plan.rods_desired[k0 : k0 + n]
         out.ki[:] = c[C_KI]
+
+    def _packed(self, controller: Controller) -> np.ndarray:
+        """The packed controller, saturating at the lowest of its own, the host's and the
+        board's voltage limits: the servo then knows where its output stops (its
+        anti-windup holds the integral there) and records what is really sent."""
+        c = controller.packed()
+        c[C_UMAX] = min(c[C_UMAX], self._voltage_limit)
+        return c
 
     def _step(self, c: np.ndarray, servo: ServoState, dt: float, k: int,
               rods_des: np.ndarray, tip_des: np.ndarray, direction: np.ndarray) -> tuple:  # fmt: skip
@@ -358,7 +391,7 @@ class SerialRobot:
         )  # fmt: skip
         self.state[4:] = (psi - self.state[:4]) / sample_dt
         self.state[:4] = psi
-        lim = self.limits.voltage_v
+        lim = self._voltage_limit  # again here, whatever ``c`` says: nothing above it goes out
         volts = tuple(float(min(lim, max(-lim, v))) for v in w.u)
         previous = self._rods.copy()
         previous_t = self._telemetry.board_time_us if self._telemetry is not None else None
@@ -392,13 +425,21 @@ class SerialRobot:
 
     def zero_outputs(self) -> None:
         """Command zero volts now, from any thread (the board's watchdog is the backstop).
-        No motion command goes out after this; the session ends and the next trial
-        shakes hands again."""
+        Nothing goes out after this but the zero command itself; the session ends and
+        the next trial shakes hands again.
+
+        The session is marked over under the write lock before the zero is written, so
+        a control step on another thread either wrote its voltages before (and the zero
+        follows them on the wire) or finds the session over and raises BackendFault. It
+        is marked over also with the port closed: an emergency stop during a handshake
+        must end that handshake, not be forgotten by it.
+        """
+        with self._write_lock:
+            self._shut = True
         if self._port is None:
             return
         with contextlib.suppress(BackendFault):
             self._send(sp.SetVoltages(volts=(0.0,) * 6), zero=True)
-        self._shut = True
         if threading.get_ident() == self._owner:
             self.close()  # from another thread, the control thread closes at its next step
 
