@@ -33,16 +33,16 @@ def compiled_kernels() -> None:
     longer than the deadlines the tests give them (vgc serve's health in 60 s, a
     vgc run in 90 s): without this, whether tests/serial passed depended on what had
     run before it."""
-    from vgc_core import CirclePath, Controller, Simulator, run_trial
+    from vgc_core import CirclePath, Controller, Simulator, StepPath, run_trial
     from vgc_core.backends.rig import VirtualRig
     from vgc_core.backends.serial_robot import SerialRobot
     from vgc_core.defaults import paper_gains
 
     VirtualRig().warm_up()  # the plant behind the protocol
     SerialRobot("unused").warm_up()  # the host's step and estimator
-    # The server's warm-up trial and the planner (simulator blocks, fluctuation meter).
-    run_trial(Simulator(), Controller(paper_gains("circle", "vg")), CirclePath(),
-              duration_s=0.05)  # fmt: skip
+    # The server's warm-up trial (a step) and the planner (simulator blocks, fluctuation).
+    for kind, path in (("step", StepPath()), ("circle", CirclePath())):
+        run_trial(Simulator(), Controller(paper_gains(kind, "vg")), path, duration_s=0.05)
 
 
 def _first_line(proc: subprocess.Popen, timeout_s: float) -> str:

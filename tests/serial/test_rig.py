@@ -42,14 +42,18 @@ class Link:
                 time.sleep(0.0005)
         return out
 
-    def ask(self, message: sp.Message, kind: type, seconds: float = 1.0):
-        self.send(message)
+    def wait_for(self, kind: type, seconds: float, after: str = ""):
+        """The first message of type ``kind`` to arrive within ``seconds``."""
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             for m in self.read(0.002):
                 if isinstance(m, kind):
                     return m
-        raise AssertionError(f"no {kind.__name__} answer to {message}")
+        raise AssertionError(f"no {kind.__name__} {after} within {seconds:g} s")
+
+    def ask(self, message: sp.Message, kind: type, seconds: float = 1.0):
+        self.send(message)
+        return self.wait_for(kind, seconds, f"answer to {message}")
 
 
 @pytest.fixture
@@ -80,11 +84,8 @@ def test_the_watchdog_zeroes_the_outputs_and_latches_until_cleared(rig):
     t = link.ask(sp.SetVoltages(volts=(2.0,) * 6), sp.Telemetry)
     assert t.status & sp.ST_OUTPUTS_ON and np.allclose(r.outputs, 2.0)
     last_command = r.board.last_command
-    fault = None
-    for m in link.read(0.3):  # the host falls silent
-        if isinstance(m, sp.Fault):
-            fault = m
-    assert fault is not None and fault.code == sp.FaultCode.WATCHDOG
+    fault = link.wait_for(sp.Fault, 2.0, "once the host fell silent")
+    assert fault.code == sp.FaultCode.WATCHDOG
     tripped_at = next(t for t, what in r.events if "WATCHDOG" in what)
     assert 0.045 <= tripped_at - last_command <= 0.065  # within the 50 ms watchdog
     assert np.all(r.outputs == 0)
@@ -101,13 +102,15 @@ def test_encoders_count_rod_lengths_and_the_tracker_samples_at_its_rate(rig):
     ack = link.ask(sp.Hello(protocol_version=1, watchdog_ms=1000), sp.HelloAck)
     link.ask(sp.Home(), sp.Ack)
     volts = (1.5, -1.5, 0.5, 0.0, 1.0, -1.0)
-    stamps, start = set(), time.monotonic()
-    while time.monotonic() - start < 0.6:  # constant volts: the arm bends and settles
+    stamps, end = set(), time.monotonic() + 30
+    while len(stamps) < 50 and time.monotonic() < end:  # constant volts: the arm bends
         t = link.ask(sp.SetVoltages(volts=volts), sp.Telemetry)
         stamps.add(t.tip_time_us)
         time.sleep(0.001)
-    elapsed = time.monotonic() - start
-    assert 0.5 * 80 * elapsed <= len(stamps) <= 1.5 * 80 * elapsed  # ~80 Hz tracker samples
+    # ~80 Hz, on the tracker's own clock: never faster, and a host asking every ms sees
+    # most samples (however late this thread ran).
+    gaps = np.diff(sorted(stamps)) / 1e6
+    assert len(stamps) == 50 and gaps.min() >= 0.99 / 80 and np.median(gaps) <= 2 / 80, gaps
     t = link.ask(sp.SetVoltages(volts=volts), sp.Telemetry)
     measured = np.array(sp.rod_lengths(t.counts, ack.counts_per_m, ack.rod_zero_m))
     assert np.abs(measured - np.array(ack.rod_zero_m)).max() > 1e-4  # the rods moved
@@ -165,7 +168,7 @@ def test_mutated_valid_frames_never_stop_the_rig_or_get_applied(rig):
             continue  # a "mutation" that changed nothing is still a valid frame
         sent += 1
         link.port.write(bytes(frame) + b"\x00")
-    link.read(0.2)
+    link.ask(sp.Heartbeat(), sp.Ack)  # answered in order: every damaged frame was handled
     assert r._thread.is_alive()
     assert r.commands_applied == applied_before  # nothing damaged was applied
     # every damaged frame counted (a flip that makes a 0x00 splits one frame into two)

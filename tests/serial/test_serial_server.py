@@ -5,9 +5,14 @@ from __future__ import annotations
 
 import re
 
+import pytest
+
 from tests.serial.conftest import RELAXED, rig_process
 from tests.server.conftest import start_server, stop_server, wait_status
 from vgc_core.recording import Recording
+
+# Each test starts processes with start-up deadlines: fill the compile cache first.
+pytestmark = pytest.mark.usefixtures("compiled_kernels")
 
 
 def test_the_server_drives_the_rig_and_recovers_from_a_board_fault(tmp_path):

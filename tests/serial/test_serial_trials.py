@@ -19,6 +19,9 @@ from vgc_core.backends.serial_robot import SerialLimits, SerialRobot
 from vgc_core.defaults import paper_gains
 from vgc_core.recording import TOPIC_STATE, Recording
 
+# Each test starts processes with start-up deadlines: fill the compile cache first.
+pytestmark = pytest.mark.usefixtures("compiled_kernels")
+
 
 def vgc_run(address: str, folder, *extra: str, timeout: float = 90) -> tuple[int, dict, str]:
     proc = subprocess.run(
