@@ -21,12 +21,14 @@ from vgc_core import (
     CirclePath,
     Controller,
     ControlLoop,
+    InvalidParameter,
     ServoSettings,
     TrialResult,
     plan_trial,
 )
 from vgc_core import serial_protocol as sp
 from vgc_core.backends.base import SampleBlock
+from vgc_core.backends.rig import VirtualRig
 from vgc_core.backends.serial_robot import SerialLimits, SerialRobot
 from vgc_core.controllers import ServoState
 from vgc_core.defaults import paper_gains
@@ -247,3 +249,24 @@ def test_the_session_is_over_before_the_zero_command_goes_out():
     with pytest.raises(BackendFault, match="outputs were zeroed"):
         robot._send(sp.SetVoltages(volts=(1.0,) * 6))
     assert len(port.writes) == 1
+
+
+@pytest.mark.parametrize("bad", [0.0, -5.0, float("nan"), 2000.0])
+def test_a_host_voltage_limit_that_would_not_limit_is_refused(bad):
+    with pytest.raises(InvalidParameter, match=r"voltage_v = .* is not allowed: expected a limit"):
+        SerialLimits(voltage_v=bad)
+
+
+def test_a_board_announcing_a_voltage_limit_of_zero_or_less_is_refused():
+    """Like a board with a firmware bug: the limit in its HelloAck is not one to trust."""
+    rig = VirtualRig(seed=1)
+    rig.voltage_limit_v = -1.0  # what no --voltage-limit allows; a faulty firmware could
+    robot = SerialRobot(rig.open_pty())
+    rig.start()
+    try:
+        with pytest.raises(BackendFault, match=r"announces a voltage limit of -1 V; a board"):
+            robot.connect()
+        assert not robot.connected and rig.commands_applied == 0  # nothing was sent after
+    finally:
+        robot.close()
+        rig.stop()

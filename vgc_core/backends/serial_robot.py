@@ -67,6 +67,13 @@ class SerialLimits:
     approach_speed_rad_s: float = 0.25
     """Speed of the move from where the arm is to the trial's start configuration."""
 
+    def __post_init__(self) -> None:
+        # A limit of 0 or less would not stop anything: the clamp min(lim, max(-lim, v))
+        # then sends -|lim| on every motor whatever the controller asks.
+        v = self.voltage_v
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 1000:
+            raise InvalidParameter("voltage_v", v, "a limit above 0 and at most 1000 V")
+
 
 class SerialRobot:
     """A board on ``url`` (any pyserial URL: /dev/ttyUSB0, socket://host:port, ...)."""
