@@ -1,4 +1,5 @@
-"""The control loop on the simulator: results, subscribers, stop, abort, safety."""
+"""The control loop on the simulator (results, subscribers, safety) and on a backend that
+holds a block mid-way (exactly when a stop or an abort takes effect, and what it zeroes)."""
 
 from __future__ import annotations
 
