@@ -1,12 +1,18 @@
 """A `vgc rig` in its own process (as on the bench: the board is not in the host's
-process), on a pseudo-terminal or a loopback TCP port."""
+process), on a pseudo-terminal or a loopback TCP port; the rig's command log; and a
+fixture that fills the compile cache before any process with a start-up deadline."""
 
 from __future__ import annotations
 
+import json
+import select
 import subprocess
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
 
 # Timing limits for the tests: this 2-core machine runs the suite, the rig and the host
 # at once, so the defaults (50 ms watchdog, 20 ms silence) are relaxed where a test is
@@ -14,19 +20,62 @@ from contextlib import contextmanager
 # tests of the watchdog and the timeout use the real values.
 RELAXED = ["--watchdog-ms", "400", "--reply-timeout-ms", "150", "--rod-speed-limit", "3"]
 
+RIG_START_S = 300.0
+"""How long a rig may take to print its address: it compiles first when the cache is
+empty (80 s seen on this machine under load), and loads in about a second otherwise."""
+
+
+@pytest.fixture(scope="session")
+def compiled_kernels() -> None:
+    """Compile (or load) once, in this process, the code that `vgc rig`, `vgc run
+    --backend serial` and `vgc serve` compile at start-up, so that the compile cache is
+    full before they start. With an empty cache each takes 25-80 s on this machine,
+    longer than the deadlines the tests give them (vgc serve's health in 60 s, a
+    vgc run in 90 s): without this, whether tests/serial passed depended on what had
+    run before it."""
+    from vgc_core import CirclePath, Controller, Simulator, StepPath, run_trial
+    from vgc_core.backends.rig import VirtualRig
+    from vgc_core.backends.serial_robot import SerialRobot
+    from vgc_core.defaults import paper_gains
+
+    VirtualRig().warm_up()  # the plant behind the protocol
+    SerialRobot("unused").warm_up()  # the host's step and estimator
+    # The server's warm-up trial (a step) and the planner (simulator blocks, fluctuation).
+    for kind, path in (("step", StepPath()), ("circle", CirclePath())):
+        run_trial(Simulator(), Controller(paper_gains(kind, "vg")), path, duration_s=0.05)
+
+
+def _first_line(proc: subprocess.Popen, timeout_s: float) -> str:
+    """The rig's first stdout line (its address), waited for with a deadline."""
+    ready, _, _ = select.select([proc.stdout], [], [], timeout_s)
+    if not ready:
+        proc.kill()
+        raise RuntimeError(f"vgc rig printed no address in {timeout_s:g} s: "
+                           f"{proc.stderr.read()}")  # fmt: skip
+    address = proc.stdout.readline().strip()
+    if not address:
+        raise RuntimeError(f"vgc rig printed no address: {proc.stderr.read()}")
+    return address
+
 
 @contextmanager
 def rig_process(*args: str) -> Iterator[tuple[str, subprocess.Popen]]:
     proc = subprocess.Popen([sys.executable, "-m", "vgc_cli", "rig", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
-        address = proc.stdout.readline().strip()
-        if not address:
-            raise RuntimeError(f"vgc rig printed no address: {proc.stderr.read()}")
-        yield address, proc
+        yield _first_line(proc, RIG_START_S), proc
     finally:
         proc.terminate()
         try:
             proc.wait(10)
         except subprocess.TimeoutExpired:
             proc.kill()
+
+
+def read_command_log(path: Path) -> list[dict]:
+    """The entries of a rig's --log-commands file so far (a line still being written
+    is left for the next read)."""
+    if not path.exists():
+        return []
+    lines = path.read_text().split("\n")
+    return [json.loads(line) for line in lines[:-1] if line]
