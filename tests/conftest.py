@@ -26,3 +26,34 @@ def rng() -> np.random.Generator:
 def random_configs(rng: np.random.Generator, n: int, limit: float = 0.5) -> np.ndarray:
     """n random configurations with every angle in [-limit, limit] rad."""
     return rng.uniform(-limit, limit, size=(n, 4))
+
+
+@pytest.fixture(scope="session")
+def compiled_kernels() -> None:
+    """Compile (or load) once, in this process, the code that `vgc rig`, `vgc run
+    --backend serial` and `vgc serve` compile at start-up, so that the compile cache is
+    full before they start. With an empty cache each takes 25-80 s on this machine,
+    longer than the deadlines the tests give them (vgc serve's health in 60 s, a
+    vgc run in 90 s): without this, whether tests/serial passed depended on what had
+    run before it."""
+    from vgc_core import (
+        CirclePath,
+        Controller,
+        Simulator,
+        StepPath,
+        run_trial,
+        velocity_sensitivity,
+        workspace_map,
+    )
+    from vgc_core.backends.rig import VirtualRig
+    from vgc_core.backends.serial_robot import SerialRobot
+    from vgc_core.defaults import paper_gains
+
+    VirtualRig().warm_up()  # the plant behind the protocol
+    SerialRobot("unused").warm_up()  # the host's step and estimator
+    # The server's warm-up trial (a step) and the planner (simulator blocks, fluctuation).
+    for kind, path in (("step", StepPath()), ("circle", CirclePath())):
+        run_trial(Simulator(), Controller(paper_gains(kind, "vg")), path, duration_s=0.05)
+    # What the server's worker processes run (server/jobs.py).
+    velocity_sensitivity(Geometry(), np.zeros(4), "x")
+    workspace_map(Geometry(), "x", 3)

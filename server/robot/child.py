@@ -242,10 +242,10 @@ class _Robot:
             )  # fmt: skip
             stale = run is not None and run.active and not applies
             backend = self.backend
-        if backend is not None and not stale:
-            backend.zero_outputs()
         if applies:
-            run.abort(reason)
+            run.abort(reason)  # the loop's stop flag first, then its zeroing: no block after
+        if backend is not None and not stale:
+            backend.zero_outputs()  # also when no loop exists yet (planning, a handshake)
         return applies
 
     def start(self, command: StartTrial) -> None:

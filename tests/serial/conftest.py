@@ -12,8 +12,6 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-import pytest
-
 # Timing limits for the tests: this 2-core machine runs the suite, the rig and the host
 # at once, so the defaults (50 ms watchdog, 20 ms silence) are relaxed where a test is
 # not about them (a late step on this plant, 1e4 N/V, can swing a rod past 0.5 m/s);
@@ -23,26 +21,6 @@ RELAXED = ["--watchdog-ms", "400", "--reply-timeout-ms", "150", "--rod-speed-lim
 RIG_START_S = 300.0
 """How long a rig may take to print its address: it compiles first when the cache is
 empty (80 s seen on this machine under load), and loads in about a second otherwise."""
-
-
-@pytest.fixture(scope="session")
-def compiled_kernels() -> None:
-    """Compile (or load) once, in this process, the code that `vgc rig`, `vgc run
-    --backend serial` and `vgc serve` compile at start-up, so that the compile cache is
-    full before they start. With an empty cache each takes 25-80 s on this machine,
-    longer than the deadlines the tests give them (vgc serve's health in 60 s, a
-    vgc run in 90 s): without this, whether tests/serial passed depended on what had
-    run before it."""
-    from vgc_core import CirclePath, Controller, Simulator, StepPath, run_trial
-    from vgc_core.backends.rig import VirtualRig
-    from vgc_core.backends.serial_robot import SerialRobot
-    from vgc_core.defaults import paper_gains
-
-    VirtualRig().warm_up()  # the plant behind the protocol
-    SerialRobot("unused").warm_up()  # the host's step and estimator
-    # The server's warm-up trial (a step) and the planner (simulator blocks, fluctuation).
-    for kind, path in (("step", StepPath()), ("circle", CirclePath())):
-        run_trial(Simulator(), Controller(paper_gains(kind, "vg")), path, duration_s=0.05)
 
 
 def _first_line(proc: subprocess.Popen, timeout_s: float) -> str:

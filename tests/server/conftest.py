@@ -88,3 +88,9 @@ def wait_status(client: httpx.Client, trial_id: str, done=("completed", "stopped
             return trial
         time.sleep(0.05)
     raise AssertionError(f"trial {trial_id} did not reach {done} in {timeout} s")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _compiled_before_any_server(compiled_kernels) -> None:
+    """Every test here starts a `vgc serve`, whose robot process must be healthy within
+    60 s: fill the compile cache first (tests/conftest.py), whatever ran before."""
