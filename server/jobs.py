@@ -14,9 +14,10 @@ import csv
 import io
 import math
 import tempfile
+from collections.abc import Callable
 from contextlib import ExitStack
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 import orjson
@@ -37,6 +38,11 @@ __all__ = [
 ]  # fmt: skip
 
 M = TypeVar("M", bound=BaseModel)
+R = TypeVar("R")
+
+INLINE_BODY_BYTES = 64_000
+"""A body up to this size is parsed on the event loop (~1-3 ms here); a larger one in a
+worker process (2 MB takes 60-150 ms, which an emergency stop would wait for)."""
 
 PREVIEW_POINTS = 1000
 """Desired-path points in a plan preview."""
@@ -65,6 +71,14 @@ def parse_body(model: type[M], body: bytes) -> M:
         raise InvalidRequest(validation_message(err.errors(include_url=False))) from None
     except RecursionError:
         raise InvalidRequest("the request body nests too deeply") from None
+
+
+async def run_parse(work: Any, parse: Callable[[bytes], R], body: bytes) -> R:
+    """``parse(body)`` here when the body is small, else in the work pool: a first
+    trial must not wait for worker processes to start just to read 200 bytes."""
+    if len(body) <= INLINE_BODY_BYTES:
+        return parse(body)
+    return await work.run(parse, body)
 
 
 def parse_trial(body: bytes) -> tuple[TrialSpec, bool]:

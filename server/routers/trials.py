@@ -29,7 +29,7 @@ async def create_trial(request: Request) -> Response:
     paper's for the path. The body is parsed in a worker process and the trial planned
     in the robot process, so neither holds up the event loop (and the emergency stop)."""
     state = request.app.state
-    spec, record = await state.work.run(jobs.parse_trial, await request.body())
+    spec, record = await jobs.run_parse(state.work, jobs.parse_trial, await request.body())
     trial = await asyncio.to_thread(state.manager.start, spec, record)
     return _json(trial.to_public(), 201)
 

@@ -120,7 +120,10 @@ def test_encoders_count_rod_lengths_and_the_tracker_samples_at_its_rate(rig):
     r.stop()
     truth = rod_lengths(r.geometry, r.sim.state[:4])
     counted = np.array(sp.rod_lengths(r.counts(), ack.counts_per_m, ack.rod_zero_m))
-    assert np.abs(counted - truth).max() <= 0.5e-6 + 1e-12
+    # HelloAck carries rod_zero_m as float32: its rounding (~3e-8 m here) adds to the
+    # half count (seen: 5.0024e-7 m against a bound of exactly 0.5e-6).
+    f32 = np.abs(np.asarray(ack.rod_zero_m) - np.asarray(r.rod_zero_m))
+    assert np.abs(counted - truth).max() <= 0.5e-6 + f32.max() + 1e-12
 
 
 def test_noise_on_the_line_never_stops_the_rig(rig):

@@ -236,7 +236,9 @@ def test_compare_button_runs_the_other_controller_and_shows_the_reduction(browse
 def test_replay_is_refused_while_a_trial_runs_and_a_trial_ends_a_replay(browser_page, lab):
     page = browser_page
     page.click("#tab-run")
-    fill_trial(page, "circle", "vg", 20)
+    # Long enough to outlast the clicks below in software WebGL on a slow machine (a
+    # 20 s trial ended first there); the next test stops it with the emergency stop.
+    fill_trial(page, "circle", "vg", 120)
     page.click("#start")
     wait_text(page, "#trial-state", "running", 15)
     assert page.locator("#scene-mode").inner_text() == "LIVE"  # the trial ended the replay
