@@ -116,6 +116,8 @@ class TrialManager:
         self._ids = itertools.count(1)
         self._current: Trial | None = None
         self._newest_config: np.ndarray | None = None
+        self.version = 0
+        """Counts state changes of trials (a cache of answers is keyed by it)."""
         self.scene = None
         """The 3-D scene (ArmScene), set by the app when it runs one."""
 
@@ -190,6 +192,7 @@ class TrialManager:
             with self._estop_lock:  # from here on an emergency stop applies to it
                 self._current = trial
                 estop_seq = self._estop_count
+            self.version += 1
             try:
                 reply = self.robot.start_trial(trial.id, spec, record, estop_seq)
             except Exception:
@@ -209,8 +212,13 @@ class TrialManager:
         with self._lock:
             if trial.status == "planning":
                 trial.status = "running"
-        self.hub.publish_status(trial.to_public())
+        self._changed(trial)
         return trial
+
+    def _changed(self, trial: Trial) -> None:
+        """A trial changed state: tell the viewers, and invalidate cached answers."""
+        self.version += 1
+        self.hub.publish_status(trial.to_public())
 
     def _forget(self, trial: Trial) -> None:
         with self._lock:
@@ -218,6 +226,7 @@ class TrialManager:
             with self._estop_lock:
                 if self._current is trial:
                     self._current = None
+            self.version += 1
 
     def _on_block(self, trial_id: str, block: SampleBlock) -> None:
         trial = self._trials.get(trial_id)
@@ -242,7 +251,7 @@ class TrialManager:
         trial.done.set()
         if self.scene is not None:
             self.scene.end_trial(result.status, result.reason)
-        self.hub.publish_status(trial.to_public())
+        self._changed(trial)
 
     def stop(self, trial_id: str) -> Trial:
         """End the trial at its next block, or before it moves if it is still planning
@@ -262,7 +271,7 @@ class TrialManager:
             trial.message = f"the trial had already ended ({status}): nothing to stop"
         if status in ("planning", "running"):
             self.robot.stop(trial.id)
-            self.hub.publish_status(trial.to_public())
+            self._changed(trial)
         return trial
 
     def emergency_stop(self, reason: str = "emergency stop") -> EstopReceipt:

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import time
+
+import orjson
 from fastapi import APIRouter, Request
+from fastapi.responses import Response
 
 import vgc_core
 
 from ..models import HealthPublic, RobotPublic
+from ..robot.handle import DESCRIBE_MAX_AGE_S
 
 router = APIRouter(prefix="/api", tags=["robot"])
 
@@ -34,10 +39,25 @@ def scene(request: Request) -> dict[str, object]:
 
 
 @router.get("/robot", response_model=RobotPublic)
-async def robot(request: Request) -> dict[str, object]:
-    """The robot: geometry, backend description and whether a trial is running
-    (answered from a 100 ms cache, on the event loop, without a worker thread)."""
-    manager = request.app.state.manager
+async def robot(request: Request) -> Response:
+    """The robot: geometry, backend description and whether a trial is running.
+
+    Answered on the event loop from a cache of the encoded answer, at most 100 ms old
+    (as the robot process's state is): twenty clients polling in a loop then cost the
+    event loop a lookup each, and an emergency stop is not kept waiting behind them."""
+    state = request.app.state
+    manager = state.manager
+    key = (manager.version, manager.robot.restarts, manager.robot.pid)
+    cached = getattr(state, "robot_answer", None)
+    now = time.monotonic()
+    if cached is not None and cached[1] == key and now - cached[0] <= DESCRIBE_MAX_AGE_S:
+        return Response(cached[2], media_type="application/json")
+    body = orjson.dumps(await _robot(manager))
+    state.robot_answer = (now, key, body)
+    return Response(body, media_type="application/json")
+
+
+async def _robot(manager) -> dict[str, object]:
     robot = await manager.describe_async()
     current = manager.current
     return {
