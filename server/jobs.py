@@ -91,13 +91,14 @@ def plan_preview(geometry: Geometry, body: bytes) -> bytes:
     """The desired tip path (at most PREVIEW_POINTS points), its length and duration,
     for POST /api/plan's body (a TrialCreate)."""
     spec = parse_body(TrialCreate, body).to_spec()
-    spec.build_controller()  # gains are checked too
     plan = plan_trial(geometry, spec.build_path(), spec.rate_hz, spec.duration)
+    controller = spec.build_controller(geometry, plan)  # checks the gains; matched on the plan
     stride = max(1, int(math.ceil(plan.steps / PREVIEW_POINTS)))
     pts = np.vstack([plan.x_desired[::stride], plan.x_desired[-1:]])
     length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
     return _json({"x_desired": pts, "duration_s": plan.duration_s, "steps": plan.steps,
-                  "length_m": length, "start_config": plan.start_config})  # fmt: skip
+                  "length_m": length, "start_config": plan.start_config,
+                  "controller": controller.to_dict()})  # fmt: skip
 
 
 def parse_csv(data: bytes) -> bytes:

@@ -71,6 +71,12 @@ class TrialCreate(_Strict):
     rate_hz: Finite = Field(1000.0, description="control rate, Hz")
     error_source: Literal["encoder", "task"] = "encoder"
     record: bool = True
+    vg_gains: Literal["paper", "matched", "explicit"] | None = Field(
+        None,
+        description="VG's k1, k2: 'paper' (Table 2; the default without k1/k2), 'matched' "
+        "(to the PID kp/kd given, or Table 2's, at the plan's mean |Lambda|: VG then equals "
+        "that PID on average, the like-for-like comparison) or 'explicit' (k1, k2 given)",
+    )
 
     def to_spec(self) -> TrialSpec:
         """The core's TrialSpec (the CLI builds the same object from its options)."""
@@ -82,7 +88,7 @@ class TrialCreate(_Strict):
             error_source=self.error_source, start=tup(p.start), end=tup(p.end),
             radius_m=p.radius_m, displacement_m=tup(p.displacement_m),
             points_m=None if p.points_m is None else tuple(tuple(q) for q in p.points_m),
-            times_s=tup(p.times_s),
+            times_s=tup(p.times_s), vg_gains=self.vg_gains,
         )  # fmt: skip
 
 

@@ -89,6 +89,15 @@ class EstopReceipt:
     waits in its channel and aborts whatever trial it was about to run)."""
 
 
+def _named_controller(spec: TrialSpec):
+    """The controller to name in a result the robot process could not give (matched VG
+    gains need the plan, which died with it: named by their rule)."""
+    if spec.gain_rule == "matched":
+        gains = dataclasses.replace(spec, vg_gains="paper", kp=None, kd=None).build_controller()
+        return dataclasses.replace(gains, gains_from={"rule": "matched (plan lost)"})
+    return spec.build_controller()
+
+
 def _result_dict(result: TrialResult | None) -> dict[str, object] | None:
     if result is None:
         return None
@@ -244,7 +253,7 @@ class TrialManager:
             return  # reported once
         if not isinstance(result, TrialResult):  # the robot process died under it
             why = str(result) if result is not None else "the server is shutting down"
-            result = TrialResult.rejected(why, trial.spec.build_controller(), {})
+            result = TrialResult.rejected(why, _named_controller(trial.spec), {})
             result = dataclasses.replace(result, status="aborted", recording=trial.recording)
         trial.result = result
         trial.status = result.status

@@ -5,12 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from vgc_core import InvalidParameter, RecordingWriteError, load_waypoints_csv, run_trial
+from vgc_core import InvalidParameter, RecordingWriteError, load_waypoints_csv, run_spec
 from vgc_core.backends.select import make_backend
 from vgc_core.controllers import ERROR_SOURCES
 from vgc_core.paths import PATH_KINDS
 from vgc_core.sensitivity import direction_vector
-from vgc_core.spec import TrialSpec
+from vgc_core.spec import VG_GAIN_RULES, TrialSpec
 
 from .backend_options import add_backend_options
 from .output import fail, print_json
@@ -42,6 +42,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--kd", type=float, help="PID derivative gain, V/(m/s)")
     g.add_argument("--k1", type=float, help="VG: kp = k1/|Lambda|, V/m")
     g.add_argument("--k2", type=float, help="VG: kd = k2*|Lambda|, V/(m/s)")
+    g.add_argument(
+        "--vg-gains", choices=VG_GAIN_RULES,
+        help="VG's k1, k2: paper (Table 2; default without --k1/--k2), matched (to the PID "
+             "--kp/--kd, default Table 2's, at the plan's mean |Lambda|: like for like) or "
+             "explicit (--k1 and --k2; default with them)",
+    )  # fmt: skip
     p.add_argument("--duration", type=float, help="trial length, s (default per path)")
     p.add_argument("--rate", type=float, default=1000.0, help="control rate, Hz (default 1000)")
     p.add_argument(
@@ -95,6 +101,7 @@ def build_spec(args: argparse.Namespace) -> TrialSpec:
         k1=args.k1, k2=args.k2, duration_s=args.duration, rate_hz=args.rate,
         error_source=args.error_source, start=_tuple(args.start), end=_tuple(args.end),
         radius_m=args.radius, displacement_m=displacement, points_m=points, times_s=times,
+        vg_gains=args.vg_gains,
     )  # fmt: skip
 
 
@@ -105,8 +112,7 @@ def _tuple(values: list[float] | None) -> tuple[float, ...] | None:
 def execute(args: argparse.Namespace) -> int:
     try:
         spec = build_spec(args)
-        path = spec.build_path()
-        controller = spec.build_controller()
+        spec.build_path()  # bad path values are refused here, with the flags named
         duration = spec.duration
         plant, dynamics = plant_from_args(args)
         simulated = {} if is_default(plant, dynamics) else {"plant": plant, "dynamics": dynamics}
@@ -125,9 +131,9 @@ def execute(args: argparse.Namespace) -> int:
         int(duration * args.rate) if rate_ok else 1, 1.0 / args.rate if rate_ok else 1.0
     )
     try:
-        result = run_trial(
-            backend, controller, path, rate_hz=args.rate, duration_s=duration,
-            subscribers=[progress], realtime=args.realtime or args.backend == "serial",
+        result = run_spec(
+            backend, spec, subscribers=[progress],
+            realtime=args.realtime or args.backend == "serial",
             recordings=None if args.no_record else args.recordings,
         )  # fmt: skip
     except InvalidParameter as err:
@@ -149,6 +155,7 @@ def execute(args: argparse.Namespace) -> int:
 _FLAG_NAMES = {
     "rate_hz": "--rate", "duration_s": "--duration", "radius_m": "--radius", "kp": "--kp",
     "kd": "--kd", "k1": "--k1", "k2": "--k2", "ki": "--ki", "end": "--end", "start": "--start",
+    "vg_gains": "--vg-gains",
 }  # fmt: skip
 
 
@@ -156,6 +163,19 @@ def _as_flag(message: str) -> str:
     for name, flag in _FLAG_NAMES.items():
         message = message.replace(f"{name} = ", f"{flag} = ")
     return message.replace("use k1/k2", "use --k1/--k2").replace("use kp/kd", "use --kp/--kd")
+
+
+def _gains_line(controller: dict) -> str:
+    gains = controller.get("gains", {})
+    text = ", ".join(f"{k} {v:.4g}" for k, v in gains.items())
+    origin = controller.get("gains_from") or {}
+    if origin.get("rule") == "matched":
+        pid = origin["pid"]
+        text += (f" (matched to PID kp {pid['kp']:g}, kd {pid['kd']:g} at the plan's mean "
+                 f"|Lambda| {origin['lambda_ref']:.4g})")  # fmt: skip
+    elif origin.get("rule"):
+        text += f" ({origin['rule']})"
+    return f"gains       {text}" if text else ""
 
 
 def _print_summary(result) -> None:
@@ -168,6 +188,7 @@ def _print_summary(result) -> None:
         f"RMS error   {result.rms_error_m * 1000:.3f} mm" if result.rms_error_m is not None else "",
         f"max error   {result.max_error_m * 1000:.3f} mm" if result.max_error_m is not None else "",
         f"recording   {result.recording}" if result.recording else "",
+        _gains_line(result.controller),
     ]
     if result.lambda_norm is not None:
         lam, kp, kd = result.lambda_norm, result.kp, result.kd

@@ -68,7 +68,8 @@ from .sensitivity import (
     velocity_sensitivity,
     workspace_map,
 )
-from .trial import run_trial
+from .spec import TrialSpec
+from .trial import TrialRun, run_spec, run_trial, wire_trial
 
 __version__ = "0.1.0"
 
@@ -109,6 +110,10 @@ __all__ = [
     "rod_polylines",
     "rod_velocity",
     "run_trial",
+    "run_spec",
+    "wire_trial",
+    "TrialRun",
+    "TrialSpec",
     "Sample",
     "sample_stride",
     "SampleBlock",

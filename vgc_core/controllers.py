@@ -111,6 +111,18 @@ class VGGains:
         for name in ("k1", "ki", "k2"):
             _gain(name, getattr(self, name))
 
+    @classmethod
+    def matched_to(cls, pid: PIDGains, lambda_ref: float) -> VGGains:
+        """The VG gains that equal ``pid`` where |Lambda| = ``lambda_ref``: k1 = kp
+        |Lambda|_ref, k2 = kd / |Lambda|_ref, ki the same. A comparison with ``pid`` then
+        differs only by the variation of the gains around that point, not by VG being
+        stiffer or softer overall (the paper's k1, k2 equal its PID gains at |Lambda| of
+        58-127; this model's |Lambda| is 4-24, so with them VG runs several times stiffer)."""
+        if not isinstance(lambda_ref, (int, float)) or not math.isfinite(lambda_ref):
+            raise InvalidParameter("lambda_ref", lambda_ref, "a finite |Lambda| > 0")
+        lam = min(LAMBDA_MAX, max(LAMBDA_MIN, float(lambda_ref)))  # Eq. (10)'s clamp
+        return cls(k1=pid.kp * lam, ki=pid.ki, k2=pid.kd / lam)
+
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
 
@@ -146,6 +158,9 @@ class Controller:
 
     gains: PIDGains | VGGains
     settings: ServoSettings = ServoSettings()
+    gains_from: dict[str, object] | None = None
+    """How the gains were obtained when not given as numbers, e.g. {"rule": "matched",
+    "pid": {...}, "lambda_ref": 19.4}: recorded with the trial, so a reader knows."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.gains, (PIDGains, VGGains)):
@@ -170,7 +185,10 @@ class Controller:
         return c
 
     def to_dict(self) -> dict[str, object]:
-        return {"kind": self.kind, "gains": self.gains.to_dict(), **self.settings.to_dict()}
+        d = {"kind": self.kind, "gains": self.gains.to_dict(), **self.settings.to_dict()}
+        if self.gains_from is not None:
+            d["gains_from"] = self.gains_from
+        return d
 
 
 class ServoState:

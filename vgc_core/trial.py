@@ -1,4 +1,13 @@
-"""One call that plans, records and runs a trial: what `vgc run` and the server use."""
+"""Setting up and running one trial: the one place that wires plan, loop and recorder.
+
+``wire_trial`` takes a plan and a controller and returns a ``TrialRun``: the control
+loop with its subscribers and, when asked, the recorder subscribed to it. ``run()``
+runs it and finishes the recording, with one rule for how a recorder failure shows in
+the result. ``run_trial`` (a controller and a path) and ``run_spec`` (a ``TrialSpec``,
+whose VG gains may be matched on the plan) plan and wire through it; the server's robot
+process plans, wires and runs the same way, so `vgc run` and `vgc serve` cannot
+disagree about a trial.
+"""
 
 from __future__ import annotations
 
@@ -11,9 +20,72 @@ from .controllers import Controller
 from .errors import UnreachablePath
 from .loop import ControlLoop, Subscriber, TrialResult
 from .paths import Path as DesiredPath
-from .planning import Limits, plan_trial
+from .planning import Limits, TrialPlan, plan_trial
+from .spec import TrialSpec
 
-__all__ = ["run_trial"]
+__all__ = ["TrialRun", "wire_trial", "run_trial", "run_spec", "plan_spec"]
+
+
+class TrialRun:
+    """A planned trial, wired and ready: ``run()`` it once (from any one thread)."""
+
+    def __init__(self, backend: Backend, plan: TrialPlan, controller: Controller,
+                 loop: ControlLoop, recorder=None) -> None:  # fmt: skip
+        self.backend = backend
+        self.plan = plan
+        self.controller = controller
+        self.loop = loop
+        self.recorder = recorder
+        """The TrialRecorder, or None when not recording."""
+
+    @property
+    def recording(self) -> Path | None:
+        """The recording's file, if this trial is recorded."""
+        return self.recorder.path if self.recorder is not None else None
+
+    def run(self) -> TrialResult:
+        """Run the loop, then finish the recording. A recorder that failed during the
+        trial stopped it (``_recorder_failed``); one that fails at the end turns a
+        completed trial into an aborted one: the file does not hold all of it."""
+        result = self.loop.run()
+        recorder = self.recorder
+        if recorder is None:
+            return result
+        recorder.finish(result)
+        if recorder.error is not None and result.status == "completed":
+            result = dataclasses.replace(result, status="aborted", reason=recorder.error)
+        path = recorder.path
+        return dataclasses.replace(result, recording=str(path) if path else None)
+
+    def _recorder_failed(self, reason: str) -> None:
+        self.loop.abort(reason)
+
+
+def wire_trial(
+    backend: Backend,
+    plan: TrialPlan,
+    controller: Controller,
+    *,
+    realtime: bool = False,
+    recordings: Path | str | None = None,
+    subscribers: Iterable[Subscriber] = (),
+) -> TrialRun:
+    """The loop for ``plan``, recorded into ``recordings`` (a folder; None: no
+    recording). Raises RecordingWriteError before anything moves if the recording
+    cannot be started."""
+    loop = ControlLoop(backend, controller, plan, realtime=realtime)
+    trial = TrialRun(backend, plan, controller, loop)
+    if recordings is not None:
+        from .recording import TrialRecorder  # mcap is only needed when recording
+
+        recorder = TrialRecorder(recordings, plan, controller, backend, realtime=realtime)
+        recorder.open()
+        recorder.on_fault = trial._recorder_failed
+        loop.subscribe(recorder)
+        trial.recorder = recorder
+    for subscriber in subscribers:
+        loop.subscribe(subscriber)
+    return trial
 
 
 def run_trial(
@@ -39,21 +111,41 @@ def run_trial(
         plan = plan_trial(backend.geometry, path, rate_hz, duration_s, limits)
     except UnreachablePath as refusal:
         return TrialResult.rejected(str(refusal), controller, path.to_dict(), backend.name, rate_hz)
-    loop = ControlLoop(backend, controller, plan, realtime=realtime)
-    recorder = None
-    if recordings is not None:
-        from .recording import TrialRecorder  # mcap is only needed when recording
+    trial = wire_trial(backend, plan, controller, realtime=realtime, recordings=recordings,
+                       subscribers=subscribers)  # fmt: skip
+    return trial.run()
 
-        recorder = TrialRecorder(recordings, plan, controller, backend, realtime=realtime)
-        recorder.open()
-        recorder.on_fault = loop.abort
-        loop.subscribe(recorder)
-    for subscriber in subscribers:
-        loop.subscribe(subscriber)
-    result = loop.run()
-    if recorder is not None:
-        recorder.finish(result)
-        result = dataclasses.replace(
-            result, recording=str(recorder.path) if recorder.path else None
-        )
-    return result
+
+def plan_spec(backend: Backend, spec: TrialSpec, limits: Limits = Limits()) -> TrialPlan:
+    """The plan of ``spec`` on ``backend``'s geometry (UnreachablePath if it cannot be)."""
+    return plan_trial(backend.geometry, spec.build_path(), spec.rate_hz, spec.duration, limits)
+
+
+def run_spec(
+    backend: Backend,
+    spec: TrialSpec,
+    *,
+    limits: Limits = Limits(),
+    subscribers: Iterable[Subscriber] = (),
+    realtime: bool = False,
+    recordings: Path | str | None = None,
+) -> TrialResult:
+    """``run_trial`` for a ``TrialSpec``: the controller is built on the plan, so VG
+    gains matched to a PID use the plan's mean |Lambda| (``TrialSpec``)."""
+    path = spec.build_path()
+    try:
+        plan = plan_spec(backend, spec, limits)
+    except UnreachablePath as refusal:
+        return TrialResult.rejected(str(refusal), _controller_or_paper(spec), path.to_dict(),
+                                    backend.name, spec.rate_hz)  # fmt: skip
+    controller = spec.build_controller(backend.geometry, plan)
+    trial = wire_trial(backend, plan, controller, realtime=realtime, recordings=recordings,
+                       subscribers=subscribers)  # fmt: skip
+    return trial.run()
+
+
+def _controller_or_paper(spec: TrialSpec) -> Controller:
+    """The controller to name in a rejection: matched gains have no plan to match on."""
+    if spec.gain_rule == "matched":
+        return dataclasses.replace(spec, vg_gains="paper", kp=None, kd=None).build_controller()
+    return spec.build_controller()

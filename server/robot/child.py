@@ -30,12 +30,12 @@ from typing import Any
 
 import numpy as np
 
-from vgc_core import ControlLoop, plan_trial
+from vgc_core import ControlLoop
 from vgc_core.backends.base import Backend
 from vgc_core.backends.select import make_backend
 from vgc_core.errors import VgcError
-from vgc_core.recording import TrialRecorder
 from vgc_core.spec import TrialSpec
+from vgc_core.trial import TrialRun, plan_spec, wire_trial
 
 from ..realtime import Scheduling, name_process
 from ..settings import Settings
@@ -166,34 +166,27 @@ class _TrialRun:
             if self.loop is not None:
                 self.loop.abort(reason)
 
-    def _prepare(self) -> tuple[ControlLoop, TrialRecorder | None]:
+    def _prepare(self) -> TrialRun:
         spec = self.command.spec
-        path = spec.build_path()
-        controller = spec.build_controller()
-        plan = plan_trial(self.backend.geometry, path, spec.rate_hz, spec.duration)
-        loop = ControlLoop(self.backend, controller, plan, realtime=True)
-        recorder = None
-        if self.command.record:
+        plan = plan_spec(self.backend, spec)
+        controller = spec.build_controller(self.backend.geometry, plan)
+        recordings = self.settings.recordings if self.command.record else None
+        if recordings is not None:
             self.scheduling.background()  # the recorder's writer thread inherits it
-            recorder = TrialRecorder(self.settings.recordings, plan, controller, self.backend,
-                                     realtime=True)  # fmt: skip
-            recorder.open()
-            recorder.on_fault = loop.abort
-            loop.subscribe(recorder)
-        return loop, recorder
+        return wire_trial(self.backend, plan, controller, realtime=True, recordings=recordings)
 
     def _run(self) -> None:
         self.scheduling.normal()  # planning and the recorder's thread: ordinary work
         req = self.command.req
         try:
-            loop, recorder = self._prepare()
+            trial = self._prepare()
         except VgcError as err:
             self.outbox.reply(req, False, err)
             return
         except Exception as err:  # noqa: BLE001 - reported to the caller, never lost
             self.outbox.reply(req, False, RuntimeError(f"{type(err).__name__}: {err}"))
             return
-        outbox, trial_id = self.outbox, self.trial_id
+        outbox, trial_id, loop = self.outbox, self.trial_id, trial.loop
         loop.subscribe(lambda block: outbox.put(BlockEvent(trial_id, block)))
         with self._lock:
             self.loop = loop
@@ -201,18 +194,14 @@ class _TrialRun:
                 loop.abort(self._abort_reason)
             elif self._stop:
                 loop.stop()
-        plan = loop.plan
-        name = recorder.path.name if recorder is not None and recorder.path else None
+        plan = trial.plan
+        name = trial.recording.name if trial.recording is not None else None
         desired = decimate_path(plan.x_desired, PATH_POINTS)
         self.outbox.reply(req, True, TrialStarted(name, plan.rate_hz, plan.steps, desired))
         self.scheduling.raised()  # the loop alone preempts the rest
-        result = loop.run()
+        result = trial.run()  # the loop, then the recording's end (vgc_core.trial)
         self.scheduling.normal()
-        if recorder is not None:
-            recorder.finish(result)
-            if recorder.error is not None and result.status == "completed":
-                result = dataclasses.replace(result, status="aborted", reason=recorder.error)
-            result = dataclasses.replace(result, recording=name)
+        result = dataclasses.replace(result, recording=name)  # the name, not the folder
         self.loop = None
         self.outbox.put(Finished(trial_id, result))
 
@@ -355,16 +344,12 @@ def _warm_up(backend: Backend) -> None:
         dynamics=getattr(backend, "dynamics", None),
         plant=getattr(backend, "plant", None),
     )  # the same compiled paths
-    for kind in ("pid", "vg"):
-        spec = TrialSpec(path="step", controller=kind, duration_s=0.05)
-        controller = spec.build_controller()
-        plan = plan_trial(sim.geometry, spec.build_path(), spec.rate_hz, spec.duration)
-        loop = ControlLoop(sim, controller, plan, block_s=0.01)
+    for kind, rule in (("pid", None), ("vg", "matched")):
+        spec = TrialSpec(path="step", controller=kind, duration_s=0.05, vg_gains=rule)
+        plan = plan_spec(sim, spec)
+        controller = spec.build_controller(sim.geometry, plan)
         with tempfile.TemporaryDirectory() as tmp:
-            recorder = TrialRecorder(Path(tmp), plan, controller, sim)
-            recorder.open()
-            loop.subscribe(recorder)
-            recorder.finish(loop.run())
+            wire_trial(sim, plan, controller, recordings=Path(tmp)).run()
 
 
 def _config(backend: Backend) -> list[float]:
