@@ -107,8 +107,8 @@ class _Stats:
         self.err2 = 0.0
         self.err_max = 0.0
         self.lam = [math.inf, -math.inf, 0.0]
-        self.kp = [math.inf, -math.inf]
-        self.kd = [math.inf, -math.inf]
+        self.kp = [math.inf, -math.inf, 0.0]
+        self.kd = [math.inf, -math.inf, 0.0]
 
     def add(self, block: SampleBlock) -> None:
         if len(block) == 0:
@@ -120,8 +120,10 @@ class _Stats:
         self.lam[0] = min(self.lam[0], float(block.lambda_norm.min()))
         self.lam[1] = max(self.lam[1], float(block.lambda_norm.max()))
         self.lam[2] += float(block.lambda_norm.sum())
-        self.kp = [min(self.kp[0], float(block.kp.min())), max(self.kp[1], float(block.kp.max()))]
-        self.kd = [min(self.kd[0], float(block.kd.min())), max(self.kd[1], float(block.kd.max()))]
+        for acc, values in ((self.kp, block.kp), (self.kd, block.kd)):
+            acc[0] = min(acc[0], float(values.min()))
+            acc[1] = max(acc[1], float(values.max()))
+            acc[2] += float(values.sum())
 
 
 class ControlLoop:
@@ -281,8 +283,8 @@ class ControlLoop:
             lambda_norm=Range(stats.lam[0], stats.lam[1], stats.lam[2] / stats.steps)
             if have
             else None,
-            kp=Range(*stats.kp) if have else None,
-            kd=Range(*stats.kd) if have else None,
+            kp=Range(stats.kp[0], stats.kp[1], stats.kp[2] / stats.steps) if have else None,
+            kd=Range(stats.kd[0], stats.kd[1], stats.kd[2] / stats.steps) if have else None,
             controller=self.controller.to_dict(),
             path=self.plan.path.to_dict(),
             backend=self.backend.name,

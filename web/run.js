@@ -10,6 +10,12 @@ const GAINS = {
   pid: [["kp", "kp (V/m)"], ["ki", "ki (V/(m·s))"], ["kd", "kd (V·s/m)"]],
   vg: [["k1", "k1 (V/m)"], ["ki", "ki (V/(m·s))"], ["k2", "k2 (V·s/m)"]],
 };
+// What each way of setting VG's k1, k2 means, in one line (the server's TrialSpec decides).
+const VG_RULES = {
+  paper: "VG with the paper's Table 2 k1, k2 for this path. On this model they make VG several times stiffer than the paper's PID: compare with a matched PID to see the effect of the varying gain alone.",
+  matched: "VG matched to this PID: k1 = kp·|Λ|ref, k2 = kd/|Λ|ref at the path's mean |Λ| along the plan, so VG equals the PID on average and only the variation of its gains differs.",
+  explicit: "VG with your own k1, k2 (kp = k1/|Λ|, kd = k2·|Λ|).",
+};
 const LIVE_WINDOW = 600; // points per live plot: 20 s at 30 Hz
 
 export class RunView {
@@ -49,6 +55,7 @@ export class RunView {
     for (const radio of this.form.controller) {
       radio.addEventListener("change", () => this.fillDefaults(false));
     }
+    $("f-vg-rule").addEventListener("change", () => this.fillDefaults(false));
     $("reset-gains").addEventListener("click", () => this.fillDefaults(false));
     $("f-csv").addEventListener("change", () => this.loadCsv());
     this.form.addEventListener("input", () => this.schedulePreview());
@@ -58,7 +65,8 @@ export class RunView {
       this.start();
     });
     $("stop").addEventListener("click", () => this.stop());
-    $("compare-other").addEventListener("click", () => this.runOther());
+    $("compare-other").addEventListener("click", () => this.runOther(false));
+    $("compare-alt").addEventListener("click", () => this.runOther(true));
   }
 
   get kind() {
@@ -67,6 +75,11 @@ export class RunView {
 
   get controller() {
     return this.form.controller.value;
+  }
+
+  /** How VG's k1, k2 are set ('paper', 'matched', 'explicit'); null for PID. */
+  get vgRule() {
+    return this.controller === "vg" ? $("f-vg-rule").value : null;
   }
 
   /** Prefill the path's parameters and the paper's gains (and its duration on a path change). */
@@ -82,15 +95,23 @@ export class RunView {
         ["f-dx", "f-dy", "f-dz"].forEach((id, k) => ($(id).value = +(d.path.displacement_m[k] * 1000).toFixed(3)));
       }
     }
+    const rule = this.vgRule;
+    $("vg-rule-row").hidden = rule === null;
+    // Matched VG gains are built from a PID's: the form shows that PID's gains.
+    const shown = rule === "matched" ? "pid" : this.controller;
     const box = $("gains");
     box.innerHTML = "";
-    for (const [key, label] of GAINS[this.controller]) {
+    for (const [key, label] of GAINS[shown]) {
       const row = document.createElement("div");
       row.className = "row";
-      row.innerHTML = `<label for="g-${key}">${label}</label><input id="g-${key}" data-gain="${key}" type="number" step="any" min="0" max="${this.ui.defaults.limits.gain[1]}" required>`;
-      row.querySelector("input").value = d[this.controller][key];
+      const text = rule === "matched" ? `PID ${label}` : label;
+      row.innerHTML = `<label for="g-${key}">${text}</label><input id="g-${key}" data-gain="${key}" type="number" step="any" min="0" max="${this.ui.defaults.limits.gain[1]}" required>`;
+      const input = row.querySelector("input");
+      input.value = d[shown][key];
+      input.disabled = rule === "paper"; // Table 2's, as printed
       box.appendChild(row);
     }
+    $("gains-hint").textContent = rule ? VG_RULES[rule] : "Gains prefilled from the paper's Table 2 for this path.";
     this.schedulePreview();
   }
 
@@ -148,11 +169,16 @@ export class RunView {
       if (this.waypoints.times_s) path.times_s = this.waypoints.times_s;
     }
     const gains = {};
-    for (const input of $("gains").querySelectorAll("input")) gains[input.dataset.gain] = Number(input.value);
-    return {
+    const rule = this.vgRule;
+    if (rule !== "paper") {
+      for (const input of $("gains").querySelectorAll("input")) gains[input.dataset.gain] = Number(input.value);
+    }
+    const body = {
       path, controller: this.controller, gains, duration_s: num("f-duration"), rate_hz: num("f-rate"),
       error_source: $("f-source").value, record: $("f-record").checked,
     };
+    if (rule) body.vg_gains = rule;
+    return body;
   }
 
   schedulePreview() {
@@ -176,7 +202,13 @@ export class RunView {
       this.previewPlot.opts.yLabel = `${names[1]} (mm)`;
       const given = this.kind === "waypoints" && this.waypoints ? project(this.waypoints.points_m, axes) : [];
       this.previewPlot.setData([project(plan.x_desired, axes), given]);
-      this.setPlanStatus(`Reachable: ${(plan.length_m * 1000).toFixed(1)} mm of path in ${plan.duration_s} s (${plan.steps.toLocaleString()} steps).`, "ok");
+      let gainsText = "";
+      const from = plan.controller && plan.controller.gains_from;
+      if (from && from.rule === "matched") {
+        const g = plan.controller.gains;
+        gainsText = ` VG matched at the plan's mean |Λ| ${from.lambda_ref.toFixed(2)}: k1 = ${g.k1.toPrecision(4)}, k2 = ${g.k2.toPrecision(3)}.`;
+      }
+      this.setPlanStatus(`Reachable: ${(plan.length_m * 1000).toFixed(1)} mm of path in ${plan.duration_s} s (${plan.steps.toLocaleString()} steps).${gainsText}`, "ok");
       this.planOk = true;
     } catch (err) {
       if (seq !== this._previewSeq) return;
@@ -232,15 +264,14 @@ export class RunView {
     }
   }
 
-  /** The paper's experiment in one click: the same path with the other controller (each
-   *  with the paper's gains for that path), then the comparison of the two. */
-  async runOther() {
+  /** The comparison in one click: the same path with the other controller, like for like
+   *  (VG matched to this PID, or a PID at this VG trial's mean kp and kd), then the two
+   *  compared. ``paper``: the other controller with the paper's Table 2 gains instead. */
+  async runOther(paper) {
     const first = this.ui.trial;
     if (!first || !this.lastBody) return;
-    const other = first.spec.controller === "pid" ? "vg" : "pid";
-    const body = { ...this.lastBody, controller: other, gains: {}, record: true };
     this.pendingCompare = { first };
-    if (!(await this.start(body))) this.pendingCompare = null;
+    if (!(await this.start(otherBody(first, this.lastBody, paper)))) this.pendingCompare = null;
   }
 
   // -- what the server says ---------------------------------------------------------
@@ -276,8 +307,15 @@ export class RunView {
     }
     const other = trial.spec.controller === "pid" ? "VG" : "PID";
     btn.hidden = !finished || !this.lastBody || this.pendingCompare !== null;
-    btn.textContent = `Compare: run the same ${trial.spec.path} with ${other}`;
-    btn.title = `Runs the ${trial.spec.path} again with ${other} (the paper's gains for it) and compares the two recordings.`;
+    $("compare-alt-line").hidden = btn.hidden;
+    if (!btn.hidden) {
+      const like = trial.spec.controller === "pid"
+        ? "VG matched to this PID"
+        : `PID at this trial's mean gains (kp ${r.kp.mean.toPrecision(4)}, kd ${r.kd.mean.toPrecision(3)})`;
+      btn.textContent = `Compare: run the same ${trial.spec.path} with ${like}`;
+      btn.title = `Like for like: ${other} with the same average gains, so the comparison shows what the varying gain itself does.`;
+      $("compare-alt").textContent = `with ${other} at the paper's gains (Table 2)`;
+    }
     clearInterval(this._poll);
     if (this.ui.running) {
       this._poll = setInterval(async () => {
@@ -299,4 +337,23 @@ export class RunView {
     this.live.kp.append(t, [s.kp]);
     this.live.kd.append(t, [s.kd]);
   }
+}
+
+
+/** The body of the "other" trial of a comparison (see ``RunView.runOther``). */
+export function otherBody(first, lastBody, paper) {
+  const other = first.spec.controller === "pid" ? "vg" : "pid";
+  const body = { ...lastBody, controller: other, gains: {}, record: true };
+  delete body.vg_gains;
+  if (other === "vg") {
+    body.vg_gains = paper ? "paper" : "matched";
+    if (!paper) {
+      const g = first.result.controller.gains;
+      body.gains = { kp: g.kp, ki: g.ki, kd: g.kd }; // the PID that ran is the one to match
+    }
+  } else if (!paper) {
+    const r = first.result;
+    body.gains = { kp: r.kp.mean, ki: r.controller.gains.ki, kd: r.kd.mean };
+  }
+  return body;
 }
