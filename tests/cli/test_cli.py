@@ -75,8 +75,8 @@ def test_run_pid_echoes_explicit_gains() -> None:
     assert result["controller"]["kind"] == "pid"
     assert result["controller"]["gains"] == {"kp": 170.0, "ki": 17.5, "kd": 2.2}
     # fixed gains: the kp and kd ranges collapse onto them
-    assert result["kp"] == {"min": 170.0, "max": 170.0}
-    assert result["kd"] == {"min": 2.2, "max": 2.2}
+    assert result["kp"] == {"min": 170.0, "max": 170.0, "mean": 170.0}
+    assert result["kd"] == {"min": 2.2, "max": 2.2, "mean": pytest.approx(2.2)}
     assert result["steps"] == 500
     assert proc.returncode == (0 if result["status"] == "completed" else 1)
 

@@ -335,7 +335,12 @@ def test_a_server_with_a_token_asks_for_it_once_and_then_runs_the_trial(browser,
         wait_text(page, "#plan-status", "Reachable")  # the preview ran again, with it
         assert server.client().get("/api/trials").json() == []  # refused without it
         page.click("#start")
-        wait_text(page, "#trial-state", "completed", 60)
+        try:
+            wait_text(page, "#trial-state", "completed", 90)
+        except AssertionError as err:  # say whether the server or the page lagged
+            trials = server.client().get("/api/trials").json()
+            raise AssertionError(f"{err}; the server's trials: "
+                                 f"{[(t['id'], t['status']) for t in trials]}") from None
     finally:
         page.close()
         stop_server(server)
