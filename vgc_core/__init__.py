@@ -32,7 +32,7 @@ from .errors import (
     UnreachablePath,
     VgcError,
 )
-from .fluctuation import FluctuationMeter, fluctuation_index, sample_stride
+from .fluctuation import FluctuationMeter, fluctuation_index, oscillation_index, sample_stride
 from .geometry import Geometry
 from .kinematics import (
     arm_frames,
@@ -89,6 +89,7 @@ __all__ = [
     "make_plant",
     "dynamics_terms",
     "fluctuation_index",
+    "oscillation_index",
     "FluctuationMeter",
     "Geometry",
     "InvalidParameter",
