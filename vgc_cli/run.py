@@ -185,6 +185,9 @@ def _print_summary(result) -> None:
         f"status      {result.status} ({result.reason})",
         f"steps       {result.steps} at {result.rate_hz:g} Hz ({result.duration_s:.2f} s)",
         f"mean S      {result.mean_S:.4g} m^2" if result.mean_S is not None else "mean S      -",
+        f"mean S_osc  {result.mean_S_osc:.4g} m^2"
+        if result.mean_S_osc is not None
+        else "mean S_osc  -",
         f"RMS error   {result.rms_error_m * 1000:.3f} mm" if result.rms_error_m is not None else "",
         f"max error   {result.max_error_m * 1000:.3f} mm" if result.max_error_m is not None else "",
         f"recording   {result.recording}" if result.recording else "",

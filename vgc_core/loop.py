@@ -2,8 +2,8 @@
 
 ``ControlLoop`` takes a backend, a controller and a trial plan. It runs the plan as
 blocks of control steps (``block_s`` of trial time each; a hardware backend may ask
-for single steps), computes the fluctuation index as it goes, hands every block to
-its subscribers, and ends with a ``TrialResult``. It owns time: with
+for single steps), computes the fluctuation and oscillation indices as it goes, hands
+every block to its subscribers, and ends with a ``TrialResult``. It owns time: with
 ``realtime=True`` it paces blocks to the wall clock (the server's live view);
 otherwise it runs as fast as the backend allows.
 
@@ -67,6 +67,9 @@ class TrialResult:
     duration_s: float
     mean_S: float | None
     """Mean fluctuation index, m^2 (None if no window was filled)."""
+    mean_S_osc: float | None
+    """Mean oscillation index S_osc (S with each window's line removed), m^2 (None if
+    no window was filled)."""
     rms_error_m: float | None
     max_error_m: float | None
     lambda_norm: Range | None
@@ -94,8 +97,8 @@ class TrialResult:
         """The result of a trial refused before anything moved."""
         return cls(
             status="rejected", reason=reason, steps=0, duration_s=0.0, mean_S=None,
-            rms_error_m=None, max_error_m=None, lambda_norm=None, kp=None, kd=None,
-            controller=controller.to_dict(), path=path, backend=backend, rate_hz=rate_hz,
+            mean_S_osc=None, rms_error_m=None, max_error_m=None, lambda_norm=None, kp=None,
+            kd=None, controller=controller.to_dict(), path=path, backend=backend, rate_hz=rate_hz,
         )  # fmt: skip
 
 
@@ -223,7 +226,7 @@ class ControlLoop:
                 self.backend.zero_outputs()
                 status, reason = "aborted", fault
                 block = block.truncated(self._first_bad)
-            block.S[:] = self.meter.update(block.tracking_error)
+            block.S[:], block.S_osc[:] = self.meter.update_both(block.tracking_error)
             stats.add(block)
             k += len(block)
             self.steps_done = k
@@ -271,13 +274,14 @@ class ControlLoop:
 
     def _result(self, status: str, reason: str, stats: _Stats) -> TrialResult:
         have = stats.steps > 0
-        mean_s = self.meter.mean
+        mean_s, mean_osc = self.meter.mean, self.meter.mean_osc
         return TrialResult(
             status=status,
             reason=reason,
             steps=stats.steps,
             duration_s=stats.steps * self.plan.dt,
             mean_S=None if math.isnan(mean_s) else mean_s,
+            mean_S_osc=None if math.isnan(mean_osc) else mean_osc,
             rms_error_m=math.sqrt(stats.err2 / stats.steps) if have else None,
             max_error_m=stats.err_max if have else None,
             lambda_norm=Range(stats.lam[0], stats.lam[1], stats.lam[2] / stats.steps)

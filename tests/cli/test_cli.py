@@ -40,8 +40,8 @@ def test_run_vg_circle_prints_one_json_line() -> None:
     proc = vgc("run", "--path", "circle", "--controller", "vg", "--duration", "1", "--json")
     assert proc.returncode == 0, proc.stderr
     result = one_json_line(proc)
-    for key in ("status", "steps", "mean_S", "rms_error_m", "max_error_m", "lambda_norm", "kp",
-                "kd"):  # fmt: skip
+    for key in ("status", "steps", "mean_S", "mean_S_osc", "rms_error_m", "max_error_m",
+                "lambda_norm", "kp", "kd"):  # fmt: skip
         assert key in result
     assert result["status"] == "completed"
     assert result["steps"] == 1000
@@ -51,6 +51,9 @@ def test_run_vg_circle_prints_one_json_line() -> None:
 
     # the summaries are consistent with each other
     assert result["mean_S"] > 0.0 and math.isfinite(result["mean_S"])
+    # the lag's slope is most of S (tests/core/test_loop.py): S_osc is a small part of it
+    # (measured on this 1 s VG circle: 2.20e-7 / 1.12e-5 m^2 = 0.020)
+    assert 0.0 < result["mean_S_osc"] < 0.05 * result["mean_S"]
     assert 0.0 < result["rms_error_m"] <= result["max_error_m"]
     lam = result["lambda_norm"]
     assert 0.0 < lam["min"] <= lam["mean"] <= lam["max"]
@@ -86,6 +89,7 @@ def test_run_without_json_prints_a_summary() -> None:
     assert proc.returncode == 0, proc.stderr
     assert "completed" in proc.stdout
     assert "200 at 1000 Hz" in proc.stdout
+    assert "mean S_osc" in proc.stdout
 
 
 @pytest.mark.parametrize(("flag", "other"), [("--kp", "--k1/--k2"), ("--kd", "--k1/--k2")])

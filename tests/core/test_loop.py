@@ -20,6 +20,7 @@ from vgc_core import (
     Simulator,
     StepPath,
     fluctuation_index,
+    oscillation_index,
     plan_trial,
     run_trial,
     sample_stride,
@@ -59,6 +60,12 @@ def test_trial_completes_and_result_matches_the_samples(circle_plan, kind):
     assert result.mean_S == pytest.approx(np.nanmean(s), rel=1e-12)
     recorded_s = np.concatenate([b.S for b in blocks])[::stride]
     np.testing.assert_allclose(recorded_s, s, equal_nan=True)
+    s_osc = oscillation_index(err[::stride])
+    assert result.mean_S_osc == pytest.approx(np.nanmean(s_osc), rel=1e-12)
+    recorded_osc = np.concatenate([b.S_osc for b in blocks])
+    np.testing.assert_allclose(recorded_osc[::stride], s_osc, rtol=1e-12, equal_nan=True)
+    assert np.isnan(recorded_osc[: 4 * stride]).all() and np.isfinite(recorded_osc[40:]).all()
+    assert result.to_dict()["mean_S_osc"] == result.mean_S_osc
     lam = np.concatenate([b.lambda_norm for b in blocks])
     assert result.lambda_norm.min == lam.min() and result.lambda_norm.max == lam.max()
     kp = np.concatenate([b.kp for b in blocks])
@@ -66,6 +73,19 @@ def test_trial_completes_and_result_matches_the_samples(circle_plan, kind):
         assert result.kp.min == result.kp.max == 180.0
     else:
         np.testing.assert_allclose(kp, 10500.0 / np.clip(lam, 0.1, 1000.0))
+
+
+@pytest.mark.parametrize("kind", ["pid", "vg"])
+def test_on_the_default_circle_S_is_almost_all_slope_not_oscillation(kind):
+    """The simulated arm lags the circle smoothly, so S mostly measures the lag's slope
+    inside each 40 ms window: S_osc, which removes that line, is a tiny part of S.
+    Measured on this model (3 s circle, the paper's gains, vgc_core at commit 8f13976):
+    mean_S_osc / mean_S = 8.8e-4 (PID: 1.98e-11 / 2.24e-8 m^2) and 9.3e-4 (VG:
+    3.26e-12 / 3.52e-9 m^2); 10 s trials give 8e-5. The bound keeps a 10x margin."""
+    result = run_trial(Simulator(), Controller(paper_gains("circle", kind)), CirclePath(),
+                       duration_s=3.0)  # fmt: skip
+    assert result.status == "completed"
+    assert 0 < result.mean_S_osc < 0.01 * result.mean_S
 
 
 def test_stop_from_another_thread_ends_with_stopped(circle_plan):
@@ -206,6 +226,7 @@ def test_unreachable_path_is_rejected_before_anything_moves():
     far = StepPath(start=(0, 0.3, 0, 0.3), displacement_m=(0.5, 0, 0))
     result = run_trial(sim, Controller(paper_gains("step", "pid")), far, duration_s=1.0)
     assert result.status == "rejected" and "path refused" in result.reason
+    assert result.mean_S is None and result.mean_S_osc is None
     np.testing.assert_array_equal(sim.state, before)
 
 

@@ -41,6 +41,9 @@ class Sample:
     kd: float
     S: float
     """Fluctuation index at this step (NaN until defined)."""
+    S_osc: float
+    """Oscillation index at this step: S with each window's straight-line trend removed
+    (NaN until defined)."""
 
 
 @dataclass
@@ -61,6 +64,7 @@ class SampleBlock:
     ki: np.ndarray
     kd: np.ndarray
     S: np.ndarray
+    S_osc: np.ndarray
 
     @classmethod
     def empty(cls, first: int, n: int) -> SampleBlock:
@@ -69,7 +73,7 @@ class SampleBlock:
             first=first, t=z(n), x_desired=z((n, 3)), x_actual=z((n, 3)),
             rods_desired=z((n, 6)), rods_actual=z((n, 6)), voltage=z((n, 6)),
             config=z((n, 4)), lambda_vec=z((n, 3)), lambda_norm=z(n), kp=z(n), ki=z(n),
-            kd=z(n), S=np.full(n, np.nan),
+            kd=z(n), S=np.full(n, np.nan), S_osc=np.full(n, np.nan),
         )  # fmt: skip
 
     def __len__(self) -> int:
@@ -83,7 +87,7 @@ class SampleBlock:
     def sample(self, i: int) -> Sample:
         """Row i as a Sample."""
         kw = {f.name: getattr(self, f.name)[i] for f in fields(self) if f.name != "first"}
-        for k in ("t", "lambda_norm", "kp", "ki", "kd", "S"):
+        for k in ("t", "lambda_norm", "kp", "ki", "kd", "S", "S_osc"):
             kw[k] = float(kw[k])
         return Sample(**kw)
 
@@ -112,7 +116,7 @@ class Backend(Protocol):
         self, controller: Controller, servo: ServoState, plan: TrialPlan, out: SampleBlock
     ) -> None:
         """Perform the control steps out.first .. out.first + len(out) - 1 and fill
-        ``out`` (all but S). Raises BackendFault after zeroing the outputs."""
+        ``out`` (all but S and S_osc). Raises BackendFault after zeroing the outputs."""
 
     def zero_outputs(self) -> None:
         """Command zero voltage to every motor at once."""

@@ -68,7 +68,7 @@ _STATE_VECTORS = {
     "x_desired": 3, "x_actual": 3, "rods_desired": 6, "rods_actual": 6, "voltage": 6,
     "config": 4, "lambda": 3,
 }  # fmt: skip
-_STATE_SCALARS = ("t", "lambda_norm", "kp", "ki", "kd", "S")
+_STATE_SCALARS = ("t", "lambda_norm", "kp", "ki", "kd", "S", "S_osc")
 _TEXT_LIMIT = 200
 """Longest metadata text a summary repeats (a crafted file may hold megabytes)."""
 _COLUMNS_DAMAGED = "its columns.npz attachment"
