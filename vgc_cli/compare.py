@@ -13,8 +13,9 @@ from .output import fail, print_json
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "compare", help="compare two recordings",
-        description="Compare recording B with recording A: mean S, tracking errors, |Lambda|, "
-        "kp, kd, and the percentage by which B reduces mean S relative to A.",
+        description="Compare recording B with recording A: mean S and mean S_osc (S with "
+        "each window's straight-line trend removed: its oscillation part), tracking errors, "
+        "|Lambda|, kp, kd, and the percentages by which B reduces both relative to A.",
     )  # fmt: skip
     p.add_argument("a", help="recording A (the reference, e.g. the PID trial)")
     p.add_argument("b", help="recording B (e.g. the VG trial)")
@@ -36,17 +37,23 @@ def execute(args: argparse.Namespace) -> int:
         print_json(comparison.to_dict() | ({"plot": args.plot} if args.plot else {}))
         return 0
     a, b = comparison.a, comparison.b
-    red = comparison.mean_S_reduction_percent
     for tag, s in (("A", a), ("B", b)):
-        mean = "-" if s.mean_S is None else f"{s.mean_S:.4g} m^2"
         lam = f"{s.lambda_norm.min:.3g}..{s.lambda_norm.max:.3g}"
         print(
-            f"{tag}: {s.controller.upper():<3} {s.name}  mean S {mean}  "
-            f"RMS {s.rms_error_m * 1e3:.3f} mm  max {s.max_error_m * 1e3:.3f} mm  |Lambda| {lam}  "
+            f"{tag}: {s.controller.upper():<3} {s.name}  mean S {_m2(s.mean_S)}  "
+            f"mean S_osc {_m2(s.mean_S_osc)}  RMS {s.rms_error_m * 1e3:.3f} mm  "
+            f"max {s.max_error_m * 1e3:.3f} mm  |Lambda| {lam}  "
             f"kp {s.kp.min:.4g}..{s.kp.max:.4g}  kd {s.kd.min:.4g}..{s.kd.max:.4g}"
         )
-    if red is not None:
-        print(f"B reduces mean S by {red:.1f}% relative to A (aligned on {comparison.aligned_on})")
+    for what, red in (("S", comparison.mean_S_reduction_percent),
+                      ("S_osc", comparison.mean_S_osc_reduction_percent)):  # fmt: skip
+        if red is not None:
+            print(f"B reduces mean {what} by {red:.1f}% relative to A "
+                  f"(aligned on {comparison.aligned_on})")  # fmt: skip
     if args.plot:
         print(f"figure: {args.plot}")
     return 0
+
+
+def _m2(value: float | None) -> str:
+    return "-" if value is None else f"{value:.4g} m^2"

@@ -47,6 +47,7 @@ def test_ls_lists_both_with_their_summaries(two_trials):
     for kind, row in rows.items():
         assert row["status"] == "completed" and row["path_kind"] == "circle"
         assert row["mean_S"] == pytest.approx(two_trials[kind]["mean_S"], rel=1e-12)
+        assert row["mean_S_osc"] == two_trials[kind]["mean_S_osc"]
         assert row["duration_s"] == pytest.approx(2.0) and row["backend"] == "sim"
     table = vgc("recordings", "ls")
     assert "completed" in table.stdout and "circle" in table.stdout
@@ -62,8 +63,24 @@ def test_compare_prints_the_same_numbers_as_the_library_and_draws_the_figure(two
     assert printed["a"]["mean_S"] == pytest.approx(two_trials["pid"]["mean_S"], rel=1e-12)
     expected = 100 * (printed["a"]["mean_S"] - printed["b"]["mean_S"]) / printed["a"]["mean_S"]
     assert printed["mean_S_reduction_percent"] == pytest.approx(expected)
+    # S_osc per trial (recomputed from the samples: equal to what the trial measured),
+    # and its reduction by the same convention
+    for side, kind in (("a", "pid"), ("b", "vg")):
+        assert printed[side]["mean_S_osc"] == pytest.approx(two_trials[kind]["mean_S_osc"],
+                                                            rel=1e-12)  # fmt: skip
+        assert 0 < printed[side]["mean_S_osc"] < printed[side]["mean_S"]
+    osc_a, osc_b = printed["a"]["mean_S_osc"], printed["b"]["mean_S_osc"]
+    assert printed["mean_S_osc_reduction_percent"] == pytest.approx(100 * (osc_a - osc_b) / osc_a)
+    assert printed["mean_S_osc_reduction_percent"] == pytest.approx(
+        lib.mean_S_osc_reduction_percent
+    )
     png = (tmp_path / "cmp.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+    text = vgc("compare", a, b)
+    assert text.returncode == 0, text.stderr
+    for line in text.stdout.splitlines()[:2]:
+        assert "mean S " in line and "mean S_osc " in line
+    assert f"B reduces mean S_osc by {lib.mean_S_osc_reduction_percent:.1f}%" in text.stdout
 
 
 def test_recover_a_truncated_file(two_trials, tmp_path):

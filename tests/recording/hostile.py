@@ -161,6 +161,8 @@ def _crafted(seed: Path) -> dict[str, dict]:
         "end_mean_inf": {"end": {"mean_S": "inf"}},
         "end_mean_word": {"end": {"mean_S": "low"}},
         "end_mean_overflow": {"end": {"mean_S": "1e400"}},
+        "end_osc_inf": {"end": {"mean_S_osc": "inf"}},
+        "end_osc_word": {"end": {"mean_S_osc": "small"}},
         "end_duration_nan": {"end": {"duration_s": "NaN"}},
         "end_duration_inf": {"end": {"duration_s": "-inf"}},
         "end_duration_word": {"end": {"duration_s": "long"}},
@@ -185,6 +187,7 @@ def _crafted(seed: Path) -> dict[str, dict]:
         "cols_huge": {"columns": with_cols(x_actual=cols["x_actual"] * 1e300)},
         "cols_extra_key": {"columns": with_cols(evil=np.arange(3.0))},
         "cols_absent": {"columns": DROP},
+        "end_no_osc": {"end": {"mean_S_osc": DROP}},  # written before S_osc existed
         "ctl_mathtext": {"trial": {"controller": "$\\frac{1}{$", "path_kind": "$x^$"}},
         "ctl_csv": {"trial": {"controller": 'a,b\n"c', "path_kind": "=cmd()"}},
         "meta_long_text": {"trial": {"backend": "b" * 10_000}},

@@ -35,7 +35,7 @@ def test_round_trip_state_equals_what_the_loop_produced(recorded):
     state = rec.state()
     assert len(state) == result.steps == 3000
     for name in ("t", "x_desired", "x_actual", "rods_desired", "rods_actual", "voltage",
-                 "config", "lambda_norm", "kp", "ki", "kd", "S"):  # fmt: skip
+                 "config", "lambda_norm", "kp", "ki", "kd", "S", "S_osc"):  # fmt: skip
         np.testing.assert_array_equal(getattr(state, name), concat(blocks, name), err_msg=name)
     np.testing.assert_array_equal(state.lambda_vec, concat(blocks, "lambda_vec"))
 
@@ -52,6 +52,7 @@ def test_metadata_and_attachments_describe_the_trial(recorded):
     assert json.loads(meta["gains"]) == {"k1": 10500.0, "ki": 19.0, "k2": 0.04}
     assert rec.end["status"] == "completed" and int(rec.end["steps"]) == 3000
     assert float(rec.end["mean_S"]) == result.mean_S
+    assert float(rec.end["mean_S_osc"]) == result.mean_S_osc
     path = json.loads(rec.attachment("path.json"))
     assert path["path"]["kind"] == "circle" and path["rate_hz"] == 1000.0
     assert json.loads(rec.attachment("geometry.json"))["platforms_per_module"] == 3

@@ -115,6 +115,8 @@ class EndFacts:
     steps: int | None = None
     duration_s: float | None = None
     mean_S: float | None = None
+    mean_S_osc: float | None = None
+    """None also for files written before S_osc existed (the key is absent)."""
 
 
 def parse_end(end: dict[str, str], name: str) -> tuple[EndFacts, list[str]]:
@@ -130,13 +132,14 @@ def parse_end(end: dict[str, str], name: str) -> tuple[EndFacts, list[str]]:
         problems.append(f"its trial_end record has steps = {_shown(end['steps'])}, "
                         "not a whole number")  # fmt: skip
     values: dict[str, float | None] = {}
-    for key in ("duration_s", "mean_S"):
+    for key in ("duration_s", "mean_S", "mean_S_osc"):
         raw = end.get(key, "")
         values[key] = _real(raw, 0.0, math.inf) if raw else None
         if raw and values[key] is None:
             problems.append(f"its trial_end record has {key} = {_shown(raw)}, "
                             "not a finite number >= 0")  # fmt: skip
-    return EndFacts(status, steps, values["duration_s"], values["mean_S"]), problems
+    facts = EndFacts(status, steps, values["duration_s"], values["mean_S"], values["mean_S_osc"])
+    return facts, problems
 
 
 def _read_member(archive: zipfile.ZipFile, key: str, size: int) -> np.ndarray:

@@ -3,8 +3,11 @@
 Both trials are aligned on time since their start when they last equally long, and on
 path progress (t / duration) when they do not. S(k) is recomputed for each from the
 recorded x_desired and x_actual with the one definition in ``fluctuation``, so the
-numbers do not depend on what the recording software computed at the time.
-The reduction is that of B's mean S relative to A's: 100 (S_A - S_B) / S_A.
+numbers do not depend on what the recording software computed at the time; so is the
+oscillation index S_osc (S with each window's straight-line trend removed), which is
+therefore there for recordings written before it existed too.
+The reduction is that of B's mean S relative to A's: 100 (S_A - S_B) / S_A, and the
+same for the mean S_osc.
 
 A recording's signals may hold NaN or infinite values (a trial aborted for a
 non-finite state records them; a crafted file can hold anything), so the numbers are
@@ -21,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import NotARecording
-from ..fluctuation import WINDOW, fluctuation_index, sample_stride
+from ..fluctuation import WINDOW, fluctuation_index, oscillation_index, sample_stride
 from ..loop import Range
 from .reader import Recording
 
@@ -47,6 +50,7 @@ class TrialStats:
     duration_s: float
     steps: int
     mean_S: float | None
+    mean_S_osc: float | None
     rms_error_m: float
     max_error_m: float
     lambda_norm: Range
@@ -74,9 +78,12 @@ class Comparison:
     aligned_on: str
     """'time' (equal durations) or 'progress' (t / duration)."""
     mean_S_reduction_percent: float | None
+    mean_S_osc_reduction_percent: float | None
+    """100 (S_osc_A - S_osc_B) / S_osc_A: how much of the reduction in S is one in
+    oscillation rather than in the slope of a smooth lag (docs/model.md)."""
     series: dict[str, dict[str, np.ndarray]]
-    """Per side: x (time or progress at each step), S at its sample times, and the
-    signals for the figure."""
+    """Per side: x (time or progress at each step), S and S_osc at their sample times,
+    and the signals for the figure."""
 
     def to_dict(self) -> dict[str, object]:
         return {
@@ -84,6 +91,7 @@ class Comparison:
             "b": self.b.to_dict(),
             "aligned_on": self.aligned_on,
             "mean_S_reduction_percent": self.mean_S_reduction_percent,
+            "mean_S_osc_reduction_percent": self.mean_S_osc_reduction_percent,
         }
 
 
@@ -91,7 +99,8 @@ def trial_series(
     rec: Recording, cols: dict[str, np.ndarray] | None = None
 ) -> tuple[TrialStats, dict[str, np.ndarray]]:
     """One recorded trial's numbers and its signals: t, x_desired, x_actual, error,
-    lambda_norm, kp, kd at every step, and S(k) (recomputed) at its sample times t_S.
+    lambda_norm, kp, kd at every step, and S(k) and S_osc(k) (recomputed) at their sample
+    times t_S.
     Used by comparisons, the dashboard's plots and the 3-D replay."""
     cols = rec.columns() if cols is None else cols
     if int(cols["t"].size) == 0:
@@ -131,7 +140,7 @@ def _stats_and_series(
     err = cols["x_actual"] - cols["x_desired"]
     sampled = np.ascontiguousarray(err[::stride])
     s = fluctuation_index(sampled, WINDOW)
-    defined = s[np.isfinite(s)]
+    s_osc = oscillation_index(sampled, WINDOW)
     norms = np.linalg.norm(err, axis=1)
     duration = steps * dt
     lam, kp, kd = cols["lambda_norm"], cols["kp"], cols["kd"]
@@ -142,7 +151,8 @@ def _stats_and_series(
         status=status,
         duration_s=duration,
         steps=steps,
-        mean_S=float(defined.mean()) if defined.size else None,
+        mean_S=_finite_mean(s),
+        mean_S_osc=_finite_mean(s_osc),
         rms_error_m=float(np.sqrt(np.mean(norms**2))),
         max_error_m=float(norms.max()),
         lambda_norm=Range(float(lam.min()), float(lam.max()), float(lam.mean())),
@@ -153,6 +163,7 @@ def _stats_and_series(
         "t": cols["t"],
         "t_S": cols["t"][::stride],
         "S": s,
+        "S_osc": s_osc,
         "x_desired": cols["x_desired"],
         "x_actual": cols["x_actual"],
         "error": norms,
@@ -161,6 +172,21 @@ def _stats_and_series(
         "kd": kd,
     }
     return stats, series
+
+
+def _finite_mean(values: np.ndarray) -> float | None:
+    """Mean of the finite values, None if there are none."""
+    defined = values[np.isfinite(values)]
+    return float(defined.mean()) if defined.size else None
+
+
+def _reduction(a: float | None, b: float | None) -> float | None:
+    """100 (a - b) / a, or None when it is undefined (no a, a = 0, no b, not finite)."""
+    if not a or b is None:
+        return None
+    with np.errstate(all="ignore"):
+        value = 100.0 * (a - b) / a
+    return value if math.isfinite(value) else None
 
 
 def compare_recordings(a: Path | str | Recording, b: Path | str | Recording) -> Comparison:
@@ -192,17 +218,15 @@ def compare_series(
         scale = 1.0 if same else 1.0 / stats.duration_s
         ser["x"] = ser["t"] * scale
         ser["x_S"] = ser["t_S"] * scale
-    reduction = None
-    if stats_a.mean_S and stats_b.mean_S is not None:
-        with np.errstate(all="ignore"):
-            value = 100.0 * (stats_a.mean_S - stats_b.mean_S) / stats_a.mean_S
-        reduction = value if math.isfinite(value) else None
-    return Comparison(stats_a, stats_b, aligned, reduction, {"a": ser_a, "b": ser_b})
+    return Comparison(
+        stats_a, stats_b, aligned, _reduction(stats_a.mean_S, stats_b.mean_S),
+        _reduction(stats_a.mean_S_osc, stats_b.mean_S_osc), {"a": ser_a, "b": ser_b},
+    )  # fmt: skip
 
 
 def comparison_figure(comparison: Comparison, out: Path | str, title: str | None = None) -> Path:
     """Write the comparison as a PNG in the layout of the paper's Figs. 8, 9, 11:
-    (a) both actual paths over the desired one, (b) S(k), (c) |Lambda|, (d) kp, (e) kd,
+    (a) both actual paths over the desired one, (b) S(k) and S_osc(k), (c) |Lambda|, (d) kp, (e) kd,
     and under (a) the tracking error against time (millimetre errors are invisible on a
     path hundreds of millimetres long). ``title`` (optional) heads the whole figure."""
     import matplotlib
@@ -263,10 +287,14 @@ def _draw(comparison: Comparison, out_path: Path, title: str | None) -> Path:
     ax_err.set_xlabel(xlabel)
     ax_err.legend(fontsize=8)
     ax_s = fig.add_subplot(grid[0, 1])
-    ax_s.semilogy(a["x_S"], a["S"], lw=0.9, label="A")
-    ax_s.semilogy(b["x_S"], b["S"], lw=0.9, label="B")
-    ax_s.set_ylabel("S (m²)")
-    ax_s.set_title("(b) fluctuation index S(k)")
+    line_a = ax_s.semilogy(a["x_S"], a["S"], lw=0.9, label="A: S")[0]
+    line_b = ax_s.semilogy(b["x_S"], b["S"], lw=0.9, label="B: S")[0]
+    ax_s.semilogy(a["x_S"], a["S_osc"], lw=0.7, ls="--", color=line_a.get_color(),
+                  label="A: S_osc")  # fmt: skip
+    ax_s.semilogy(b["x_S"], b["S_osc"], lw=0.7, ls="--", color=line_b.get_color(),
+                  label="B: S_osc")  # fmt: skip
+    ax_s.set_ylabel("S, S_osc (m²)")
+    ax_s.set_title("(b) fluctuation index S(k), oscillation index S_osc(k) (dashed)")
     ax_s.legend(fontsize=8)
     ax_l = fig.add_subplot(grid[1, 1], sharex=ax_s)
     ax_l.plot(a["x"], a["lambda_norm"], lw=0.9, label="A")

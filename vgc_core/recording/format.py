@@ -71,11 +71,13 @@ _STATE_FIELDS = (
 
 
 def state_payloads(block: SampleBlock) -> list[bytes]:
-    """One encoded /control/state message per row of ``block`` (S omitted while NaN)."""
+    """One encoded /control/state message per row of ``block`` (S and S_osc omitted
+    while NaN: Foxglove's parsers take no nullable types)."""
     cols = {name: getattr(block, attr).tolist() for name, attr in _STATE_FIELDS}
     t = block.t.tolist()
     lam = block.lambda_norm.tolist()
     kp, ki, kd, s = block.kp.tolist(), block.ki.tolist(), block.kd.tolist(), block.S.tolist()
+    s_osc = block.S_osc.tolist()
     out = []
     for i in range(len(t)):
         msg: dict[str, Any] = {"t": t[i]}
@@ -87,6 +89,8 @@ def state_payloads(block: SampleBlock) -> list[bytes]:
         msg["kd"] = kd[i]
         if not math.isnan(s[i]):
             msg["S"] = s[i]
+        if not math.isnan(s_osc[i]):
+            msg["S_osc"] = s_osc[i]
         out.append(orjson.dumps(msg))
     return out
 

@@ -50,6 +50,7 @@ from mcap.writer import CompressionType, Writer
 
 from ..backends.base import SampleBlock
 from ..errors import NotARecording, UnknownRecording
+from ..fluctuation import WINDOW, sample_stride
 from . import format as fmt
 from .checks import EndFacts, TrialFacts, parse_columns, parse_end, parse_trial
 from .integrity import (
@@ -60,6 +61,7 @@ from .integrity import (
     remembered,
     summary_problem,
 )
+from .legacy import lacks_osc, osc_at_steps
 from .names import display_name, open_recording_file, resolve_recording
 
 __all__ = ["Recording", "RecordingSummary", "list_recordings", "recover"]
@@ -86,6 +88,9 @@ class RecordingSummary:
     controller: str
     path_kind: str
     mean_S: float | None
+    mean_S_osc: float | None
+    """As recorded in trial_end; None when undefined, and for files written before S_osc
+    existed (``trial_series`` recomputes it from the samples)."""
     status: str
     """completed, stopped, aborted, incomplete (no clean end was written, or damage was
     found), or unreadable (listings only: not a recording that can be read)."""
@@ -437,6 +442,7 @@ class Recording:
             controller=_short(self.metadata.get("controller", "")),
             path_kind=_short(self.metadata.get("path_kind", "")),
             mean_S=end.mean_S if end else None,
+            mean_S_osc=end.mean_S_osc if end else None,
             status=self.status,
             steps=end.steps if end else None,
             size_bytes=self.size_bytes,
@@ -565,18 +571,42 @@ class Recording:
 
     def state(self, start_s: float | None = None, end_s: float | None = None) -> SampleBlock:
         """/control/state between start_s and end_s as numpy arrays: the same
-        SampleBlock the control loop produced (S is NaN where it was undefined)."""
+        SampleBlock the control loop produced (S and S_osc are NaN where undefined).
+        A file written before S_osc existed has it recomputed from its samples."""
         rows = [msg for _t, msg in self.messages(fmt.TOPIC_STATE, start_s, end_s)]
+        cols = self._columns_of(rows)
+        n = len(rows)
+        first = int(round(cols["t"][0] * self.rate_hz)) if n else 0
+        block = SampleBlock(first=first, **cols)
+        if lacks_osc(rows):
+            with np.errstate(all="ignore"):  # a crafted file's non-finite values: NaN
+                block.S_osc[:] = self._recomputed_osc(block, start_s)
+        return block
+
+    def _columns_of(self, rows: list[dict]) -> dict[str, np.ndarray]:
         try:
-            cols = _state_columns(rows)
+            return _state_columns(rows)
         except (KeyError, TypeError, ValueError) as err:
             raise NotARecording(
                 f"{self.name} has /control/state messages that are not control steps "
                 f"({type(err).__name__})"
             ) from None
-        n = len(rows)
-        first = int(round(cols["t"][0] * self.rate_hz)) if n else 0
-        return SampleBlock(first=first, **cols)
+
+    def _recomputed_osc(self, block: SampleBlock, start_s: float | None) -> np.ndarray:
+        """S_osc of ``block`` from its errors and, for a range that starts late, those
+        of the window's samples before it (read from the file)."""
+        stride = sample_stride(1.0 / self.rate_hz, self.sample_period_s)
+        t, err = block.t, block.tracking_error
+        earliest = (block.first // stride - (WINDOW - 1)) * stride
+        if start_s is not None and earliest > 0:
+            before = [msg for _t, msg in self.messages(
+                fmt.TOPIC_STATE, (earliest - 0.5) / self.rate_hz, start_s)]  # fmt: skip
+            if before:
+                prev = self._columns_of(before)
+                t = np.concatenate([prev["t"], t])
+                err = np.vstack([prev["x_actual"] - prev["x_desired"], err])
+        steps = np.round(t * self.rate_hz).astype(np.int64)
+        return osc_at_steps(steps, err, stride, WINDOW)[-len(block) :]
 
 
 def _state_columns(rows: list[dict]) -> dict[str, np.ndarray]:
@@ -614,7 +644,8 @@ def _unreadable(folder: Path, name: str, problem: str) -> RecordingSummary:
     shown = display_name(name)
     return RecordingSummary(
         name=shown, path=display_name(str(folder / name)), start_time="", duration_s=None,
-        backend="", controller="", path_kind="", mean_S=None, status="unreadable",
+        backend="", controller="", path_kind="", mean_S=None, mean_S_osc=None,
+        status="unreadable",
         steps=None, size_bytes=size, problem=problem,
     )  # fmt: skip
 
@@ -708,7 +739,7 @@ def recover(source: Path | str, target: Path | str | None = None) -> Path:
                 "reason": "recovered from an interrupted recording: " + "; ".join(
                     scan.problems or ["no summary"]),
                 "steps": str(len(state)), "duration_s": repr(last_t), "mean_S": "",
-                "rms_error_m": "", "max_error_m": "",
+                "mean_S_osc": "", "rms_error_m": "", "max_error_m": "",
             })  # fmt: skip
         w.finish()
     return dst

@@ -57,6 +57,10 @@ STATE_SCHEMA: dict[str, Any] = {
         "ki": _num("integral gain used, V/(m s)"),
         "kd": _num("derivative gain used, V s/m"),
         "S": _num("fluctuation index at this step, m^2; absent until defined"),
+        "S_osc": _num(
+            "oscillation index at this step (S of the residuals after each window's "
+            "least-squares line), m^2; absent until defined and in files written before it"
+        ),
     },
     "required": [
         "t",

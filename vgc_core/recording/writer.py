@@ -325,6 +325,7 @@ def _end_metadata(result) -> dict[str, str]:
         "steps": str(result.steps),
         "duration_s": num(result.duration_s),
         "mean_S": num(result.mean_S),
+        "mean_S_osc": num(result.mean_S_osc),
         "rms_error_m": num(result.rms_error_m),
         "max_error_m": num(result.max_error_m),
     }
