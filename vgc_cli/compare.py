@@ -45,11 +45,13 @@ def execute(args: argparse.Namespace) -> int:
             f"max {s.max_error_m * 1e3:.3f} mm  |Lambda| {lam}  "
             f"kp {s.kp.min:.4g}..{s.kp.max:.4g}  kd {s.kd.min:.4g}..{s.kd.max:.4g}"
         )
-    for what, red in (("S", comparison.mean_S_reduction_percent),
-                      ("S_osc", comparison.mean_S_osc_reduction_percent)):  # fmt: skip
-        if red is not None:
-            print(f"B reduces mean {what} by {red:.1f}% relative to A "
-                  f"(aligned on {comparison.aligned_on})")  # fmt: skip
+    for quantity in ("mean S", "mean S_osc"):
+        print(f"{comparison.headline(quantity).sentence} (aligned on {comparison.aligned_on})")
+    ratio = comparison.gain_ratio
+    print("gain ratio B/A: " + "  ".join(
+        f"{k} {'-' if r is None else format(r, '.3g')}" for k, r in ratio.items()))  # fmt: skip
+    for warning in comparison.warnings:
+        print(f"warning: {warning}")
     if args.plot:
         print(f"figure: {args.plot}")
     return 0

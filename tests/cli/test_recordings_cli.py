@@ -80,7 +80,8 @@ def test_compare_prints_the_same_numbers_as_the_library_and_draws_the_figure(two
     assert text.returncode == 0, text.stderr
     for line in text.stdout.splitlines()[:2]:
         assert "mean S " in line and "mean S_osc " in line
-    assert f"B reduces mean S_osc by {lib.mean_S_osc_reduction_percent:.1f}%" in text.stdout
+    assert lib.headline("mean S_osc").sentence in text.stdout
+    assert lib.headline("mean S").sentence in text.stdout
 
 
 def test_recover_a_truncated_file(two_trials, tmp_path):
@@ -102,3 +103,22 @@ def test_compare_refuses_a_file_that_is_not_a_recording(tmp_path, two_trials):
     assert out.returncode == 2 and "not an MCAP file" in out.stderr
     missing = vgc("compare", str(tmp_path / "none.mcap"), two_trials["vg"]["recording"])
     assert missing.returncode == 2 and "cannot open" in missing.stderr
+
+
+def test_compare_says_when_it_is_not_like_for_like(two_trials):
+    """The paper's VG gains are ~2.5x stiffer than its PID's on this model (issue 13):
+    the comparison says so; VG matched to the PID is like for like and does not."""
+    pid = two_trials["pid"]["recording"]
+    out = vgc("compare", pid, two_trials["vg"]["recording"], "--json")
+    paper = json.loads(out.stdout)
+    assert paper["gain_ratio"]["kp"] > 2
+    assert any("mostly stiffness" in w for w in paper["warnings"]), paper["warnings"]
+    assert any("lag slope" in w for w in paper["warnings"]), paper["warnings"]
+    assert paper["headline"]["sentence"].startswith("VG's mean S is")
+    run = vgc("run", "--path", "circle", "--controller", "vg", "--vg-gains", "matched",
+              "--duration", "2", "--json")  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    matched = json.loads(vgc("compare", pid, json.loads(run.stdout)["recording"], "--json").stdout)
+    assert matched["gain_ratio"]["kp"] == pytest.approx(1.0, abs=0.1)
+    assert matched["gain_ratio"]["kd"] == pytest.approx(1.0, abs=0.1)
+    assert not any("stiffness" in w for w in matched["warnings"]), matched["warnings"]

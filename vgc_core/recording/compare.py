@@ -26,6 +26,8 @@ import numpy as np
 from ..errors import NotARecording
 from ..fluctuation import WINDOW, fluctuation_index, oscillation_index, sample_stride
 from ..loop import Range
+from ..reduction import Headline, headline, reduction_percent
+from .caveats import gain_ratio, warnings_for
 from .reader import Recording
 
 __all__ = [
@@ -85,6 +87,27 @@ class Comparison:
     """Per side: x (time or progress at each step), S and S_osc at their sample times,
     and the signals for the figure."""
 
+    @property
+    def gain_ratio(self) -> dict[str, float | None]:
+        """B's mean kp and kd over A's (``caveats.gain_ratio``)."""
+        return gain_ratio(self.a, self.b)
+
+    @property
+    def warnings(self) -> list[str]:
+        """Why the comparison may not be like for like (``caveats.warnings_for``)."""
+        return warnings_for(self.a, self.b, self.aligned_on)
+
+    def headline(self, quantity: str = "mean S") -> Headline:
+        """The reduction of ``quantity`` ('mean S' or 'mean S_osc') as one readable
+        figure and sentence (``reduction.headline``), the sides named by their
+        controllers when those differ ("VG's mean S is 62.1 % lower than PID's."), else
+        as A and B."""
+        percent = (self.mean_S_reduction_percent if quantity == "mean S"
+                   else self.mean_S_osc_reduction_percent)  # fmt: skip
+        ctl_a, ctl_b = self.a.controller.upper(), self.b.controller.upper()
+        names = (ctl_a, ctl_b) if ctl_a and ctl_b and ctl_a != ctl_b else ("A", "B")
+        return headline(percent, quantity, *names)
+
     def to_dict(self) -> dict[str, object]:
         return {
             "a": self.a.to_dict(),
@@ -92,6 +115,10 @@ class Comparison:
             "aligned_on": self.aligned_on,
             "mean_S_reduction_percent": self.mean_S_reduction_percent,
             "mean_S_osc_reduction_percent": self.mean_S_osc_reduction_percent,
+            "gain_ratio": {k: _finite(v) for k, v in self.gain_ratio.items()},
+            "headline": self.headline().to_dict(),
+            "headline_osc": self.headline("mean S_osc").to_dict(),
+            "warnings": self.warnings,
         }
 
 
@@ -156,8 +183,8 @@ def _stats_and_series(
         rms_error_m=float(np.sqrt(np.mean(norms**2))),
         max_error_m=float(norms.max()),
         lambda_norm=Range(float(lam.min()), float(lam.max()), float(lam.mean())),
-        kp=Range(float(kp.min()), float(kp.max())),
-        kd=Range(float(kd.min()), float(kd.max())),
+        kp=Range(float(kp.min()), float(kp.max()), float(kp.mean())),
+        kd=Range(float(kd.min()), float(kd.max()), float(kd.mean())),
     )
     series = {
         "t": cols["t"],
@@ -181,12 +208,8 @@ def _finite_mean(values: np.ndarray) -> float | None:
 
 
 def _reduction(a: float | None, b: float | None) -> float | None:
-    """100 (a - b) / a, or None when it is undefined (no a, a = 0, no b, not finite)."""
-    if not a or b is None:
-        return None
     with np.errstate(all="ignore"):
-        value = 100.0 * (a - b) / a
-    return value if math.isfinite(value) else None
+        return reduction_percent(a, b)
 
 
 def compare_recordings(a: Path | str | Recording, b: Path | str | Recording) -> Comparison:
