@@ -34,7 +34,7 @@ from .models import TrialCreate
 
 __all__ = [
     "plan_preview", "parse_trial", "parse_csv", "sensitivity", "workspace", "compare",
-    "series", "warm_up", "PREVIEW_POINTS",
+    "series", "control_trial", "warm_up", "PREVIEW_POINTS",
 ]  # fmt: skip
 
 M = TypeVar("M", bound=BaseModel)
@@ -148,18 +148,52 @@ def _cell(value: object) -> str:
 def _comparison_csv(d: dict) -> str:
     rows = [("quantity", "A", "B")]
     for key in ("name", "controller", "path_kind", "status", "duration_s", "steps", "mean_S",
-                "rms_error_m", "max_error_m"):  # fmt: skip
+                "mean_S_osc", "rms_error_m", "max_error_m"):  # fmt: skip
         rows.append((key, d["a"][key], d["b"][key]))
     for key in ("lambda_norm", "kp", "kd"):
-        for part in ("min", "max"):
-            rows.append((f"{key}_{part}", d["a"][key][part], d["b"][key][part]))
+        for part in ("min", "max", "mean"):
+            rows.append((f"{key}_{part}", d["a"][key].get(part), d["b"][key].get(part)))
     rows.append(("mean_S_reduction_percent", "", d["mean_S_reduction_percent"]))
+    rows.append(("mean_S_osc_reduction_percent", "", d["mean_S_osc_reduction_percent"]))
+    for key, ratio in d["gain_ratio"].items():
+        rows.append((f"gain_ratio_{key}", "", ratio))
     rows.append(("aligned_on", d["aligned_on"], d["aligned_on"]))
+    rows.extend(("warning", "", w) for w in d["warnings"])
     buf = io.StringIO()
     # Quoted as needed: controller and path names come from the files and may hold
     # commas, quotes or line breaks.
     csv.writer(buf, lineterminator="\n").writerows([_cell(v) for v in row] for row in rows)
     return buf.getvalue()
+
+
+_PATH_FIELDS = ("kind", "start", "end", "radius_m", "displacement_m", "points_m", "times_s")
+"""The recorded path's fields a trial body takes (the others keep their defaults)."""
+
+
+def control_trial(folder: Path, name: str) -> bytes:
+    """The body of the control trial for a recording (GET
+    /api/recordings/{name}/control-trial): a fixed-gain PID at the recording's mean kp
+    and kd, with its ki, on the same path, duration and rate. A VG trial that differs
+    from it differs by the variation of its gains alone (issue 13)."""
+    with Recording.open_in(folder, name) as rec:
+        stats, _ = trial_series(rec)
+        meta, rate_hz = rec.metadata, rec.rate_hz
+    try:
+        path = orjson.loads(meta.get("path", "{}"))
+        ki = orjson.loads(meta.get("gains", "{}")).get("ki")
+        body = {
+            "path": {k: path[k] for k in _PATH_FIELDS if path.get(k) is not None},
+            "controller": "pid",
+            "gains": {"kp": stats.kp.mean, "ki": ki, "kd": stats.kd.mean},
+            "duration_s": float(meta.get("duration_s") or stats.duration_s),
+            "rate_hz": rate_hz, "record": True,
+        }  # fmt: skip
+        return _json(TrialCreate.model_validate(body).model_dump(exclude_none=True))
+    except (orjson.JSONDecodeError, AttributeError, TypeError, ValueError) as err:
+        raise InvalidRequest(
+            f"{name} does not describe a trial that can be run again "
+            f"({type(err).__name__}): its path or gains metadata is not as vgc-lab writes it"
+        ) from None
 
 
 def series(folder: Path, name: str, points: int) -> bytes:
@@ -175,4 +209,5 @@ def series(folder: Path, name: str, points: int) -> bytes:
     out["error_m"] = np.ascontiguousarray(ser["error"][::stride], dtype=float)
     out["t_S"] = np.ascontiguousarray(ser["t_S"][::s_stride], dtype=float)
     out["S"] = np.ascontiguousarray(ser["S"][::s_stride], dtype=float)
+    out["S_osc"] = np.ascontiguousarray(ser["S_osc"][::s_stride], dtype=float)
     return _json(out)  # NaN and infinity become null

@@ -108,6 +108,8 @@ class ResultPublic(BaseModel):
     steps: int
     duration_s: float
     mean_S: float | None
+    mean_S_osc: float | None = None
+    """Mean oscillation index, m^2: S with each window's straight-line trend removed."""
     rms_error_m: float | None
     max_error_m: float | None
     lambda_norm: dict[str, float] | None
@@ -165,6 +167,8 @@ class RecordingPublic(BaseModel):
     controller: str
     path_kind: str
     mean_S: float | None
+    mean_S_osc: float | None = None
+    """None also for files written before S_osc existed."""
     status: str
     steps: int | None
     size_bytes: int

@@ -27,7 +27,7 @@ def _frames(block: SampleBlock, stride: int) -> list[dict[str, object]]:
     for i in range(len(block)):
         if (block.first + i) % stride:
             continue
-        s = float(block.S[i])
+        s, s_osc = float(block.S[i]), float(block.S_osc[i])
         err = block.x_actual[i] - block.x_desired[i]
         out.append({
             "type": "sample",
@@ -40,6 +40,7 @@ def _frames(block: SampleBlock, stride: int) -> list[dict[str, object]]:
             "kp": float(block.kp[i]),
             "kd": float(block.kd[i]),
             "S": None if math.isnan(s) else s,
+            "S_osc": None if math.isnan(s_osc) else s_osc,
         })  # fmt: skip
     return out
 

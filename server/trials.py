@@ -102,7 +102,7 @@ def _result_dict(result: TrialResult | None) -> dict[str, object] | None:
     if result is None:
         return None
     d = result.to_dict()
-    for key in ("mean_S", "rms_error_m", "max_error_m"):
+    for key in ("mean_S", "mean_S_osc", "rms_error_m", "max_error_m"):
         value = d[key]
         if isinstance(value, float) and not np.isfinite(value):
             d[key] = None

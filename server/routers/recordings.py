@@ -75,6 +75,16 @@ async def series(
     return Response(body, media_type="application/json")
 
 
+@router.get("/{name}/control-trial", responses=_404)
+async def control_trial(name: str, request: Request) -> Response:
+    """The body of the control trial for this recording, ready for POST /api/trials: a
+    fixed-gain PID at its mean kp and kd (its ki) on the same path, duration and rate.
+    Run it to see how much of a VG trial's advantage is stiffness rather than the
+    variation of its gains."""
+    body = await request.app.state.work.run(jobs.control_trial, _folder(request), name)
+    return Response(body, media_type="application/json")
+
+
 def _refuse_if_being_written(request: Request, name: str) -> None:
     current = request.app.state.manager.current
     if current is not None and current.recording == name:

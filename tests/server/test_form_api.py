@@ -88,6 +88,36 @@ def test_series_and_compare_csv_carry_the_numbers_of_vgc_compare(server):
     )
     assert rows["name"] == names and float(rows["rms_error_m"][1]) == compare["b"]["rms_error_m"]
     assert bad.status_code == 422 and "points" in bad.json()["message"]
+    osc = [s for s in full["S_osc"] if s is not None]
+    assert len(full["S_osc"]) == len(full["S"])
+    assert sum(osc) / len(osc) == pytest.approx(compare["a"]["mean_S_osc"], rel=1e-12)
+    assert float(rows["gain_ratio_kp"][1]) == pytest.approx(compare["gain_ratio"]["kp"])
+    assert rows["kp_mean"] == [repr(compare["a"]["kp"]["mean"]), repr(compare["b"]["kp"]["mean"])]
+    assert [r for r in csv.reader(io.StringIO(table.text)) if r[0] == "warning"] == [
+        ["warning", "", w] for w in compare["warnings"]
+    ]
+
+
+def test_the_control_trial_of_a_vg_recording_is_a_pid_at_its_mean_gains(server):
+    """One click in the compare view: the PID that differs from a VG trial only in not
+    varying its gains; compared with it, the VG trial shows no stiffness caveat."""
+    with server.client() as c:
+        t = c.post("/api/trials", json={"controller": "vg", "duration_s": 1.5}).json()
+        vg = wait_status(c, t["id"])["recording"]
+        body = c.get(f"/api/recordings/{vg}/control-trial").json()
+        stats = c.get(f"/api/recordings/{vg}/series?points=10").json()["stats"]
+        assert body["controller"] == "pid" and body["path"]["kind"] == "circle"
+        assert body["gains"]["kp"] == stats["kp"]["mean"] and body["gains"]["kd"] == stats["kd"]["mean"]
+        assert body["duration_s"] == 1.5 and body["rate_hz"] == 1000.0
+        pid = wait_status(c, c.post("/api/trials", json=body).json()["id"])
+        assert pid["result"]["kp"]["min"] == pid["result"]["kp"]["max"] == body["gains"]["kp"]
+        compare = c.get(f"/api/compare?a={pid['recording']}&b={vg}").json()
+        missing = c.get("/api/recordings/nothing.mcap/control-trial")
+    assert compare["gain_ratio"]["kp"] == pytest.approx(1.0, abs=1e-9)
+    assert compare["gain_ratio"]["kd"] == pytest.approx(1.0, abs=1e-9)
+    assert not any("stiffness" in w for w in compare["warnings"])
+    assert compare["headline"]["sentence"].startswith("VG's mean S is")
+    assert missing.status_code == 404
 
 
 def test_the_dashboard_is_served_at_the_root_and_api_404s_stay_json(server):

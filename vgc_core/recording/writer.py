@@ -301,6 +301,7 @@ class TrialRecorder:
             "backend": self.backend.name,
             "controller": self.controller.kind,
             "gains": json.dumps(self.controller.gains.to_dict()),
+            "gains_from": json.dumps(self.controller.gains_from or {}),
             "servo": json.dumps(self.controller.settings.to_dict()),
             "path_kind": self.plan.path.kind,
             "path": json.dumps(self.plan.path.to_dict()),
