@@ -6,6 +6,7 @@ import { esc } from "./html.js";
 import { COLORS, PlotGroup, mainPlane, project } from "./plots.js";
 
 const $ = (id) => document.getElementById(id);
+const ratio = (v) => (v == null ? "" : ` (${v.toPrecision(3)}× A)`);
 const q = (a, b) => `a=${encodeURIComponent(a)}&b=${encodeURIComponent(b)}`;
 
 export class CompareView {
@@ -25,12 +26,14 @@ export class CompareView {
         series: [{ label: "desired", color: COLORS.desired, dash: [5, 4] }, { label: "A", color: COLORS.a }, { label: "B", color: COLORS.b }],
       }, { wide: true, path: true, id: "cmp-paths" }),
       S: two("fluctuation index S", "m²"),
+      S_osc: two("oscillation index S_osc", "m²"),
       lam: two("|Λ|", ""),
       kp: two("kp", "V/m"),
       kd: two("kd", "V·s/m"),
     };
     $("cmp-run").addEventListener("click", () => this.show($("cmp-a").value, $("cmp-b").value));
     $("cmp-last").addEventListener("click", () => this.lastPair());
+    $("cmp-control").addEventListener("click", () => this.runControl());
     $("cmp-replay").addEventListener("click", () => this.current && this.replay.open([this.current.a, this.current.b]));
     replay.timeListeners.push((t) => this.onTime(t));
     replay.closeListeners.push(() => this.onTime(null));
@@ -98,7 +101,7 @@ export class CompareView {
     }
     this.renderNumbers(result, a, b);
     const [axes, names] = mainPlane(sa.x_desired);
-    this.current = { a, b, series: [sa, sb], axes };
+    this.current = { a, b, series: [sa, sb], axes, result };
     const paths = this.figure.paths;
     paths.opts.xLabel = `${names[0]} (mm)`;
     paths.opts.yLabel = `${names[1]} (mm)`;
@@ -113,6 +116,7 @@ export class CompareView {
     paths.series[2].label = label(sb, "B");
     const pair = (k) => [{ x: sa.t, y: sa[k] }, { x: sb.t, y: sb[k] }];
     this.figure.S.setData(sa.t_S, [{ x: sa.t_S, y: sa.S }, { x: sb.t_S, y: sb.S }]);
+    this.figure.S_osc.setData(sa.t_S, [{ x: sa.t_S, y: sa.S_osc }, { x: sb.t_S, y: sb.S_osc }]);
     this.figure.lam.setData(sa.t, pair("lambda_norm"));
     this.figure.kp.setData(sa.t, pair("kp"));
     this.figure.kd.setData(sa.t, pair("kd"));
@@ -120,15 +124,44 @@ export class CompareView {
     this.onTime(this.replay.active ? this.replay.state.t : null);
   }
 
-  renderNumbers(r, a, b) {
-    const red = r.mean_S_reduction_percent;
-    const head = $("cmp-headline");
-    if (red == null) {
-      head.innerHTML = "<strong>–</strong> mean-S reduction (S is undefined for one of the trials)";
-    } else {
-      const cls = red >= 0 ? "better" : "worse";
-      head.innerHTML = `<strong class="${cls}" id="cmp-reduction">${red >= 0 ? "" : "−"}${Math.abs(red).toFixed(1)} %</strong>mean-S ${red >= 0 ? "reduction" : "increase"} of B (${esc(r.b.controller.toUpperCase())}) against A (${esc(r.a.controller.toUpperCase())}), aligned on ${esc(r.aligned_on)}`;
+  /** Run the control trial for B (a PID at B's mean kp and kd on B's path), then
+   *  compare it (as A) with B: what is left is what the varying gain itself does. */
+  async runControl() {
+    if (!this.current) return;
+    const { b, result } = this.current;
+    let body;
+    try {
+      body = await api("GET", `/api/recordings/${encodeURIComponent(b)}/control-trial`);
+    } catch (err) {
+      return this.ui.fail(err);
     }
+    const run = this.ui.runView;
+    run.pendingCompare = { first: { id: `recording ${b}`, spec: { controller: result.b.controller }, recording: b } };
+    this.ui.selectTab("run");
+    if (!(await run.start(body))) run.pendingCompare = null;
+  }
+
+  renderNumbers(r, a, b) {
+    // The headline and its sentence come from the server (vgc_core.reduction), so the
+    // dashboard, `vgc compare` and the report say the same thing.
+    const h = r.headline;
+    const head = $("cmp-headline");
+    const cls = h.better == null ? "even" : h.better ? "better" : "worse";
+    head.innerHTML = `<strong class="${cls}" id="cmp-reduction"></strong><span id="cmp-caption"></span>`;
+    $("cmp-reduction").textContent = h.figure || "–";
+    $("cmp-caption").textContent = `${h.caption}, aligned on ${r.aligned_on}`;
+    head.title = h.sentence;
+    $("cmp-headline-osc").textContent = `Oscillation only: ${r.headline_osc.sentence}`;
+    const list = $("cmp-warnings");
+    list.innerHTML = "";
+    for (const w of r.warnings) {
+      const li = document.createElement("li");
+      li.textContent = w;
+      list.appendChild(li);
+    }
+    list.hidden = r.warnings.length === 0;
+    const stiff = r.warnings.some((w) => w.includes("mostly stiffness"));
+    $("cmp-control-line").hidden = !stiff || r.b.controller !== "vg";
     const mm = (v) => (v * 1000).toFixed(3);
     const rows = [
       ["", "A", "B"],
@@ -137,6 +170,9 @@ export class CompareView {
       ["status", r.a.status, r.b.status],
       ["duration (s)", r.a.duration_s.toFixed(2), r.b.duration_s.toFixed(2)],
       ["mean S (m²)", r.a.mean_S?.toExponential(3) ?? "–", r.b.mean_S?.toExponential(3) ?? "–"],
+      ["mean S_osc (m²)", r.a.mean_S_osc?.toExponential(3) ?? "–", r.b.mean_S_osc?.toExponential(3) ?? "–"],
+      ["mean kp (V/m)", r.a.kp.mean?.toPrecision(4) ?? "–", `${r.b.kp.mean?.toPrecision(4) ?? "–"}${ratio(r.gain_ratio.kp)}`],
+      ["mean kd (V·s/m)", r.a.kd.mean?.toPrecision(3) ?? "–", `${r.b.kd.mean?.toPrecision(3) ?? "–"}${ratio(r.gain_ratio.kd)}`],
       ["RMS error (mm)", mm(r.a.rms_error_m), mm(r.b.rms_error_m)],
       ["max error (mm)", mm(r.a.max_error_m), mm(r.b.max_error_m)],
       ["|Λ| min–max", `${r.a.lambda_norm.min.toFixed(2)}–${r.a.lambda_norm.max.toFixed(2)}`, `${r.b.lambda_norm.min.toFixed(2)}–${r.b.lambda_norm.max.toFixed(2)}`],

@@ -36,6 +36,7 @@ export class RunView {
     this.live = {
       error: live("tracking error", "mm", "#dc2626"),
       S: live("fluctuation index S", "m²", "#7c3aed"),
+      S_osc: live("oscillation index S_osc", "m²", "#a21caf"),
       lam: live("|Λ|", "", "#0891b2"),
       kp: live("kp", "V/m", "#e8710a"),
       kd: live("kd", "V·s/m", "#16a34a"),
@@ -293,6 +294,7 @@ export class RunView {
     if (r) {
       add("result", r.reason);
       add("mean S", r.mean_S == null ? "–" : `${r.mean_S.toExponential(3)} m²`);
+      add("mean S_osc", r.mean_S_osc == null ? "–" : `${r.mean_S_osc.toExponential(3)} m²`);
       add("RMS error", r.rms_error_m == null ? "–" : `${(r.rms_error_m * 1000).toFixed(3)} mm`);
       add("max error", r.max_error_m == null ? "–" : `${(r.max_error_m * 1000).toFixed(3)} mm`);
       if (r.recording) add("recording", r.recording);
@@ -333,6 +335,7 @@ export class RunView {
     const t = s.t;
     this.live.error.append(t, [s.error_m * 1000]);
     this.live.S.append(t, [s.S]);
+    this.live.S_osc.append(t, [s.S_osc]);
     this.live.lam.append(t, [s.lambda_norm]);
     this.live.kp.append(t, [s.kp]);
     this.live.kd.append(t, [s.kd]);

@@ -107,7 +107,10 @@ def test_the_control_trial_of_a_vg_recording_is_a_pid_at_its_mean_gains(server):
         body = c.get(f"/api/recordings/{vg}/control-trial").json()
         stats = c.get(f"/api/recordings/{vg}/series?points=10").json()["stats"]
         assert body["controller"] == "pid" and body["path"]["kind"] == "circle"
-        assert body["gains"]["kp"] == stats["kp"]["mean"] and body["gains"]["kd"] == stats["kd"]["mean"]
+        assert (
+            body["gains"]["kp"] == stats["kp"]["mean"]
+            and body["gains"]["kd"] == stats["kd"]["mean"]
+        )
         assert body["duration_s"] == 1.5 and body["rate_hz"] == 1000.0
         pid = wait_status(c, c.post("/api/trials", json=body).json()["id"])
         assert pid["result"]["kp"]["min"] == pid["result"]["kp"]["max"] == body["gains"]["kp"]

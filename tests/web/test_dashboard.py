@@ -8,6 +8,7 @@ session: run a trial, replay it, compare it, stop one in an emergency, tidy up.
 
 from __future__ import annotations
 
+import math
 import re
 import time
 from collections.abc import Iterator
@@ -78,6 +79,15 @@ def wait_text(page, selector: str, pattern: str, timeout_s: float = 60) -> str:
     raise AssertionError(f"{selector} never matched {pattern!r}; last text {text!r}")
 
 
+def wait_js(page, expression: str, timeout_s: float) -> None:
+    """Wait until a JavaScript expression is true (polled through ``evaluate``: the
+    dashboard's CSP forbids the string evaluation ``wait_for_function`` uses)."""
+    deadline = time.monotonic() + timeout_s
+    while not page.evaluate(expression):
+        assert time.monotonic() < deadline, f"never true: {expression}"
+        page.wait_for_timeout(100)
+
+
 def fill_trial(page, path: str, controller: str, duration: float,
                status: str = "Reachable") -> None:  # fmt: skip
     page.select_option("#f-path", path)
@@ -137,14 +147,16 @@ def test_run_a_trial_by_clicking_and_watch_it_complete(browser_page, lab):
     fill_trial(page, "circle", "pid", 3)
     page.click("#start")
     wait_text(page, "#trial-state", "running", 15)
-    page.wait_for_timeout(1500)
-    live = page.evaluate("window.vgc.runView.live.error.snapshot()")
-    assert len(live["xs"]) >= 20  # ~30 Hz telemetry reached the plots
+    # ~30 Hz telemetry reaches the plots (waited for: software WebGL here can be slow)
+    wait_js(page, "window.vgc.runView.live.error.snapshot().xs.length >= 20", 10)
+    osc = page.evaluate("window.vgc.runView.live.S_osc.snapshot()")
+    assert len(osc["xs"]) >= 20 and any(v is not None and math.isfinite(v) for v in osc["ys"][0])
     assert page.locator("#scene-mode").inner_text() == "LIVE"
     shot(page, "run-live")
     wait_text(page, "#trial-state", "completed", 60)
     result = page.locator("#trial-result").inner_text()
     assert "mean S" in result and "m²" in result and ".mcap" in result
+    assert "mean S_osc" in result
     trial = api(lab).get("/api/trials").json()[-1]
     assert trial["status"] == "completed" and trial["spec"]["controller"] == "pid"
     assert trial["spec"]["duration_s"] == 3
@@ -199,13 +211,23 @@ def test_compare_button_runs_the_other_controller_and_shows_the_reduction(browse
     page.click("#compare-other")
     wait_text(page, "#trial-state", "running", 15)
     page.wait_for_selector("#panel-compare:not([hidden])", timeout=60_000)
-    headline = wait_text(page, "#cmp-headline", "%", 30)
+    headline = wait_text(page, "#cmp-headline", "mean S", 30)
     pid, vg = api(lab).get("/api/trials").json()[-2:]
     assert pid["spec"]["controller"] == "pid" and vg["spec"]["controller"] == "vg"
     assert vg["spec"]["path"] == "circle" and vg["spec"]["duration_s"] == 3
+    assert vg["result"]["controller"]["gains_from"]["rule"] == "matched"
     numbers = api(lab).get(f"/api/compare?a={pid['recording']}&b={vg['recording']}").json()
-    shown = float(re.search(r"(−?[0-9.]+) %", headline).group(1).replace("−", "-"))
-    assert shown == pytest.approx(numbers["mean_S_reduction_percent"], abs=0.05)
+    # The figure is the server's readable one (a percentage, or a ratio beyond -100 %).
+    assert page.locator("#cmp-reduction").inner_text() == numbers["headline"]["figure"]
+    assert numbers["headline"]["caption"] in headline
+    if numbers["mean_S_reduction_percent"] >= -100:
+        shown = float(re.search(r"([0-9.]+) %", headline).group(1))
+        assert shown == pytest.approx(abs(numbers["mean_S_reduction_percent"]), abs=0.05)
+    assert numbers["headline_osc"]["sentence"] in page.locator("#cmp-headline-osc").inner_text()
+    # Matched gains: like for like, so no stiffness caveat and no control trial offered.
+    assert abs(numbers["gain_ratio"]["kp"] - 1) < 0.1
+    assert not any("stiffness" in w for w in numbers["warnings"])
+    assert page.locator("#cmp-control-line").is_hidden()
     table = page.locator("#cmp-table").inner_text()
     assert f"{numbers['a']['rms_error_m'] * 1000:.3f}" in table
     assert f"{numbers['b']['max_error_m'] * 1000:.3f}" in table
@@ -231,6 +253,57 @@ def test_compare_button_runs_the_other_controller_and_shows_the_reduction(browse
         "q => document.querySelector(q).getBoundingClientRect().right))"
     )
     assert right <= 1280
+
+
+def test_a_paper_gain_comparison_names_its_caveats_and_runs_its_control_trial(browser_page, lab):
+    """Issue 13: the paper's VG gains are much stiffer than its PID's on this model; the
+    compare view says so and one click runs the PID at VG's mean gains, then compares."""
+    page = browser_page
+    page.click("#tab-run")
+    fill_trial(page, "circle", "vg", 3)
+    page.select_option("#f-vg-rule", "paper")
+    before = len(api(lab).get("/api/trials").json())
+    page.click("#start")
+    deadline = time.monotonic() + 15
+    while len(trials := api(lab).get("/api/trials").json()) == before:
+        assert time.monotonic() < deadline, "Start did not start a trial"
+        time.sleep(0.1)
+    vg = wait_status(api(lab), trials[-1]["id"])
+    wait_text(page, "#trial-state", "completed", 30)
+    pid = next(t for t in trials if t["spec"]["controller"] == "pid")
+    assert vg["result"]["controller"]["gains_from"]["rule"] == "paper"
+    page.click("#tab-compare")
+    page.select_option("#cmp-a", pid["recording"])
+    page.select_option("#cmp-b", vg["recording"])
+    page.click("#cmp-run")
+    wait_text(page, "#cmp-warnings", "mostly stiffness", 30)
+    numbers = api(lab).get(f"/api/compare?a={pid['recording']}&b={vg['recording']}").json()
+    shown = page.locator("#cmp-warnings li").all_inner_texts()
+    assert shown == numbers["warnings"] and any("mostly stiffness" in w for w in shown)
+    assert numbers["gain_ratio"]["kp"] > 2
+    table = page.locator("#cmp-table").inner_text()
+    assert f"({numbers['gain_ratio']['kp']:.3g}× A)" in table
+    shot(page, "compare-caveats")
+    page.click("#cmp-control")  # PID at B's mean gains on B's path, then compared with B
+    wait_text(page, "#trial-state", "running|completed", 15)
+    deadline = time.monotonic() + 90
+    while page.input_value("#cmp-a") == pid["recording"]:
+        assert time.monotonic() < deadline, "the control trial's comparison never showed"
+        page.wait_for_timeout(200)
+    control = api(lab).get("/api/trials").json()[-1]
+    assert control["spec"]["controller"] == "pid" and control["status"] == "completed"
+    assert control["result"]["kp"]["mean"] == pytest.approx(vg["result"]["kp"]["mean"], rel=1e-6)
+    assert page.input_value("#cmp-a") == control["recording"]
+    wait_js(
+        page,
+        "!document.querySelector('#cmp-table').innerText.includes("
+        f"'({numbers['gain_ratio']['kp']:.3g}× A)')",
+        90,
+    )
+    like = api(lab).get(f"/api/compare?a={control['recording']}&b={vg['recording']}").json()
+    assert not any("stiffness" in w for w in like["warnings"])
+    assert page.locator("#cmp-control-line").is_hidden()
+    assert page.locator("#cmp-reduction").inner_text() == like["headline"]["figure"]
 
 
 def test_replay_is_refused_while_a_trial_runs_and_a_trial_ends_a_replay(browser_page, lab):
@@ -339,8 +412,9 @@ def test_a_server_with_a_token_asks_for_it_once_and_then_runs_the_trial(browser,
             wait_text(page, "#trial-state", "completed", 90)
         except AssertionError as err:  # say whether the server or the page lagged
             trials = server.client().get("/api/trials").json()
-            raise AssertionError(f"{err}; the server's trials: "
-                                 f"{[(t['id'], t['status']) for t in trials]}") from None
+            raise AssertionError(
+                f"{err}; the server's trials: {[(t['id'], t['status']) for t in trials]}"
+            ) from None
     finally:
         page.close()
         stop_server(server)
