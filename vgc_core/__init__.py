@@ -33,7 +33,7 @@ from .errors import (
     VgcError,
 )
 from .fluctuation import FluctuationMeter, fluctuation_index, oscillation_index, sample_stride
-from .geometry import Geometry
+from .geometry import GEOMETRY_PRESETS, Geometry
 from .kinematics import (
     arm_frames,
     min_norm_inverse,
@@ -92,6 +92,7 @@ __all__ = [
     "oscillation_index",
     "FluctuationMeter",
     "Geometry",
+    "GEOMETRY_PRESETS",
     "InvalidParameter",
     "Limits",
     "LinePath",

@@ -27,7 +27,7 @@ import numpy as np
 
 from .errors import InvalidParameter
 
-__all__ = ["Geometry", "MODULES", "RODS", "CONFIG_DIM"]
+__all__ = ["Geometry", "GEOMETRY_PRESETS", "MODULES", "RODS", "CONFIG_DIM"]
 
 MODULES = 2
 """Number of continuum modules in series (fixed by the paper's robot)."""
@@ -141,3 +141,20 @@ class Geometry:
 def _check_range(name: str, value: float, low: float, high: float) -> None:
     if not isinstance(value, (int, float)) or not math.isfinite(value) or not low <= value <= high:
         raise InvalidParameter(name, value, f"a finite number from {low} to {high}")
+
+
+GEOMETRY_PRESETS: dict[str, Geometry] = {
+    "default": Geometry(),
+    # Least-squares fit to the paper's quoted tips, |Lambda| values and top-centre bounds
+    # (Sec. 3.2, 3.3.2, 3.3.3), Point 2 left out (it is inconsistent with Point 1):
+    # n scanned 2..12, total length held at 870 mm, the split and the rod radius fitted.
+    # Regenerate with `PYTHONPATH=. python -m vgc_study.geometry_fit` (docs/model.md,
+    # "Geometry fitted to the paper's numbers"). A 2.2 mm rod circle is what the paper's
+    # |Lambda| magnitudes need in this model, not a measured dimension of the prototype.
+    "paper-fit": Geometry(
+        platforms_per_module=3,
+        module_lengths_m=(0.4118422, 0.4581578),
+        rod_radius_m=0.002206914,
+    ),
+}
+"""Named geometries a user can pick (``Simulator(geometry=GEOMETRY_PRESETS[name])``)."""
