@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from vgc_core import InvalidParameter, RecordingWriteError, load_waypoints_csv, run_spec
+from vgc_core import (
+    GEOMETRY_PRESETS,
+    InvalidParameter,
+    RecordingWriteError,
+    load_waypoints_csv,
+    run_spec,
+)
 from vgc_core.backends.select import make_backend
 from vgc_core.controllers import ERROR_SOURCES
 from vgc_core.paths import PATH_KINDS
@@ -75,6 +81,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_backend_options(p)
     add_plant_options(p)
     p.add_argument(
+        "--geometry", choices=tuple(GEOMETRY_PRESETS), default="default",
+        help="simulated robot's geometry: default, or paper-fit (fitted to the paper's "
+             "tips and |Lambda|, 2.2 mm rod circle; docs/model.md)",
+    )  # fmt: skip
+    p.add_argument(
         "--realtime", action="store_true", help="pace the trial to the wall clock (as the robot)"
     )
     p.add_argument(
@@ -115,7 +126,15 @@ def execute(args: argparse.Namespace) -> int:
         spec.build_path()  # bad path values are refused here, with the flags named
         duration = spec.duration
         plant, dynamics = plant_from_args(args)
-        simulated = {} if is_default(plant, dynamics) else {"plant": plant, "dynamics": dynamics}
+        simulated: dict[str, object] = (
+            {} if is_default(plant, dynamics) else {"plant": plant, "dynamics": dynamics}
+        )
+        if args.geometry != "default":
+            if args.backend != "sim":
+                raise InvalidParameter(
+                    "--geometry", args.geometry, "default with --backend serial (the robot's own)"
+                )
+            simulated["geometry"] = GEOMETRY_PRESETS[args.geometry]
         backend = make_backend(
             args.backend,
             args.serial_port,

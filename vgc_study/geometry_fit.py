@@ -44,11 +44,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from vgc_core import Controller, ControlLoop, DirectDrive, Simulator, plan_trial
+from vgc_core.backends.base import SampleBlock
+from vgc_core.defaults import DEFAULT_DURATION_S, paper_gains
 from vgc_core.geometry import GEOMETRY_PRESETS, Geometry
 from vgc_core.kinematics import tip_position
+from vgc_core.paths import default_path
 from vgc_core.sensitivity import velocity_sensitivity
 
-from .contract import md_table, num
+from .contract import md_table, num, sci
 
 __all__ = [
     "Target",
@@ -71,6 +75,9 @@ __all__ = [
     "phase_spread",
     "point_gap_mm",
     "report",
+    "rescaled_plant",
+    "paper_gain_trial",
+    "comparison_report",
     "main",
 ]
 
@@ -425,8 +432,109 @@ def report() -> str:
     return "".join(out)
 
 
+COMPARISON_PATHS = ("line", "circle", "spiral")
+
+
+def rescaled_plant(geometry: Geometry, reference: Geometry | None = None) -> DirectDrive:
+    """The default direct drive carried over to ``geometry``'s rod radius so that every
+    joint sees what it sees on ``reference`` (default: the default geometry).
+
+    A rod's length change is about r times a joint angle, so a force f gives a torque of
+    about r f and an error of dl a voltage kp r dtheta: with K_m x (r0/r)^2 and f_max x
+    r0/r the servo exerts the same torque per radian of error, per volt and at its limit.
+    Derived, not fitted; the plant's own defaults were chosen for r0 = 15 mm."""
+    ref = reference or Geometry()
+    base = DirectDrive()
+    k = ref.rod_radius_m / geometry.rod_radius_m
+    return DirectDrive(force_per_volt=base.force_per_volt * k * k,
+                       force_limit_n=base.force_limit_n * k)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class TrialSummary:
+    """One paper-gain trial on one geometry and plant."""
+
+    path: str
+    controller: str
+    status: str
+    mean_S: float | None
+    mean_S_osc: float | None
+    kp_mean: float | None
+    kd_mean: float | None
+    lambda_mean: float | None
+    rms_error_m: float | None
+    saturated: float
+    """Fraction of control steps in which some rod's force was at the drive's limit."""
+
+
+def paper_gain_trial(geometry: Geometry, plant: DirectDrive, path: str, controller: str,
+                     duration_s: float | None = None) -> TrialSummary:  # fmt: skip
+    """The default ``path`` with the paper's gains for ``controller`` on ``geometry``."""
+    duration = DEFAULT_DURATION_S[path] if duration_s is None else duration_s
+    sim = Simulator(geometry=geometry, plant=plant)
+    plan = plan_trial(geometry, default_path(path), 1000.0, duration)
+    loop = ControlLoop(sim, Controller(paper_gains(path, controller)), plan)
+    counts = [0, 0]
+
+    def count(block: SampleBlock) -> None:
+        force = np.abs(block.voltage) * plant.force_per_volt
+        counts[0] += int(np.any(force >= 0.999 * plant.force_limit_n, axis=1).sum())
+        counts[1] += len(block)
+
+    loop.subscribe(count)
+    r = loop.run()
+    return TrialSummary(
+        path, controller, r.status, r.mean_S, r.mean_S_osc,
+        r.kp.mean if r.kp else None, r.kd.mean if r.kd else None,
+        r.lambda_norm.mean if r.lambda_norm else None, r.rms_error_m,
+        counts[0] / max(counts[1], 1),
+    )  # fmt: skip
+
+
+def comparison_report(paths: Sequence[str] = COMPARISON_PATHS,
+                      duration_s: float | None = None) -> str:  # fmt: skip
+    """PID vs VG with the paper's gains on the default geometry and on ``paper-fit``
+    (with the default plant, and with the plant rescaled to its rod radius)."""
+    fit = GEOMETRY_PRESETS["paper-fit"]
+    cases = [
+        ("default", Geometry(), DirectDrive()),
+        ("paper-fit, default plant", fit, DirectDrive()),
+        ("paper-fit, rescaled plant", fit, rescaled_plant(fit)),
+    ]
+    rows = []
+    for label, geometry, plant in cases:
+        for path in paths:
+            trials = {c: paper_gain_trial(geometry, plant, path, c, duration_s)
+                      for c in ("pid", "vg")}  # fmt: skip
+            pid, vg = trials["pid"], trials["vg"]
+            ratio = (vg.mean_S / pid.mean_S) if pid.mean_S and vg.mean_S else None
+            for t in (pid, vg):
+                rows.append([
+                    label, path, t.controller, t.status, sci(t.mean_S), sci(t.mean_S_osc),
+                    num(t.kp_mean, 4), num(t.kd_mean, 3), num(t.lambda_mean, 4),
+                    num(None if t.rms_error_m is None else 1000 * t.rms_error_m, 3),
+                    f"{100 * t.saturated:.0f}%",
+                    num(ratio, 3) if t.controller == "vg" else "",
+                ])  # fmt: skip
+    k = GEOMETRY_PRESETS["default"].rod_radius_m / fit.rod_radius_m
+    plant = rescaled_plant(fit)
+    head = (
+        "### The paper's gains on the fitted geometry\n\n"
+        f"Rescaled plant: K_m = {plant.force_per_volt:.4g} N/V, f_max = "
+        f"{plant.force_limit_n:.4g} N (the default 1e4 N/V and 500 N times (r0/r)^2 = "
+        f"{k * k:.4g} and r0/r = {k:.4g}).\n\n"
+    )
+    return head + md_table(
+        ["geometry", "path", "servo", "status", "mean S (m^2)", "mean S_osc (m^2)", "mean kp",
+         "mean kd", "mean |Λ|", "RMS error (mm)", "force at limit", "S VG / S PID"],
+        rows,
+    )  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     sys.stdout.write(report())
+    sys.stdout.write("\n")
+    sys.stdout.write(comparison_report())
     return 0
 
 

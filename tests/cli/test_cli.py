@@ -232,6 +232,30 @@ def test_run_on_the_two_mass_plant_records_it(tmp_path: Path) -> None:
     assert "two_mass" in text and "backlash_m" in text and "damping_scale" in text
 
 
+def test_run_on_the_paper_fit_geometry_records_it(tmp_path: Path) -> None:
+    from vgc_core import GEOMETRY_PRESETS
+
+    proc = vgc("run", "--geometry", "paper-fit", "--path", "circle", "--controller", "pid",
+               "--duration", "0.3", "--recordings", str(tmp_path), "--json")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    result = one_json_line(proc)
+    assert result["status"] == "completed"
+    # the 2.2 mm rod circle puts |Lambda| on the circle near 140 (21 on the default)
+    assert result["lambda_norm"]["mean"] > 100
+    from vgc_core.recording.reader import Recording
+
+    with Recording.open(result["recording"]) as rec:
+        text = str(rec.metadata)
+    assert repr(GEOMETRY_PRESETS["paper-fit"].rod_radius_m) in text
+
+
+def test_a_geometry_preset_is_refused_on_the_serial_backend() -> None:
+    proc = vgc("run", "--geometry", "paper-fit", "--backend", "serial", "--serial-port",
+               "socket://127.0.0.1:1", "--no-record")  # fmt: skip
+    assert proc.returncode == 2
+    assert "--geometry" in proc.stderr and "Traceback" not in proc.stderr
+
+
 @pytest.mark.parametrize(
     ("args", "named"),
     [

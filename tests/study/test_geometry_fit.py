@@ -119,3 +119,19 @@ def test_the_report_prints_the_model_values():
         assert float(cells[3]) == pytest.approx(r_def, abs=6e-4)
         assert float(cells[7].split()[0]) == pytest.approx(r_pre, abs=6e-4)
     assert np.isfinite(preset_res).all()
+
+
+def test_the_rescaled_plant_makes_pid_on_the_fit_what_it_is_on_the_default_arm():
+    # K_m x (r0/r)^2 and f_max x r0/r give each joint the same torque per radian of
+    # error, so PID (fixed gains) tracks as on the default geometry; the default plant
+    # cannot hold the 2.2 mm rod circle's forces (measured on this 2 s circle: S ratio
+    # 0.978; default plant 98% of steps at the force limit, RMS 57 mm against 4.6 mm)
+    from vgc_core import DirectDrive
+
+    on_default = gf.paper_gain_trial(Geometry(), DirectDrive(), "circle", "pid", 2.0)
+    rescaled = gf.paper_gain_trial(PRESET, gf.rescaled_plant(PRESET), "circle", "pid", 2.0)
+    plain = gf.paper_gain_trial(PRESET, DirectDrive(), "circle", "pid", 2.0)
+    assert rescaled.mean_S / on_default.mean_S == pytest.approx(1.0, abs=0.1)
+    assert rescaled.rms_error_m == pytest.approx(on_default.rms_error_m, rel=0.1)
+    assert plain.saturated > 0.5 and plain.rms_error_m > 5 * rescaled.rms_error_m
+    assert rescaled.lambda_mean > 5 * on_default.lambda_mean

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ..dynamics import ArmDynamics
 from ..errors import InvalidParameter
+from ..geometry import Geometry
 from ..plants import Plant
 from .base import Backend
 
@@ -14,18 +15,22 @@ BACKENDS = ("sim", "serial")
 
 def make_backend(name: str, serial_port: str | None = None, *, watchdog_ms: int = 50,
                  reply_timeout_ms: float = 20.0, rod_speed_limit: float = 0.5,
-                 plant: Plant | None = None, dynamics: ArmDynamics | None = None) -> Backend:  # fmt: skip
+                 plant: Plant | None = None, dynamics: ArmDynamics | None = None,
+                 geometry: Geometry | None = None) -> Backend:  # fmt: skip
     """'sim' (the simulator) or 'serial' (the board at ``serial_port``, any pyserial URL).
     Nothing is opened here: the serial backend connects when a trial prepares.
-    ``plant`` and ``dynamics`` choose the simulated robot's models (sim only)."""
+    ``plant``, ``dynamics`` and ``geometry`` choose the simulated robot's models (sim
+    only)."""
     if name == "sim":
         if serial_port:
             raise InvalidParameter("serial_port", serial_port, "only with --backend serial")
         from .simulator import Simulator
 
-        return Simulator(dynamics=dynamics, plant=plant)
+        return Simulator(geometry=geometry, dynamics=dynamics, plant=plant)
     if plant is not None or dynamics is not None:
         raise InvalidParameter("plant", plant, "a plant model only with --backend sim")
+    if geometry is not None:
+        raise InvalidParameter("geometry", geometry, "a geometry preset only with --backend sim")
     if name == "serial":
         if not serial_port:
             raise InvalidParameter(
