@@ -347,7 +347,9 @@ def _value_text(target: Target, value: float) -> str:
 def _paper_text(target: Target) -> str:
     if target.kind == "tip":
         return f"{1000.0 * target.paper:.1f} mm"
-    sign = {"at_least": "≥ ", "at_most": "≤ "}.get(target.kind, "")
+    if target.kind == "lambda":
+        return f"{target.paper:.4f}"
+    sign = {"at_least": "≥ ", "at_most": "≤ "}[target.kind]
     return f"{sign}{target.paper:g}"
 
 

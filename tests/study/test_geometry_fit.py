@@ -4,6 +4,7 @@ better than the default, and every residual reported is the model's own value.""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -119,6 +120,11 @@ def test_the_report_prints_the_model_values():
         assert float(cells[3]) == pytest.approx(r_def, abs=6e-4)
         assert float(cells[7].split()[0]) == pytest.approx(r_pre, abs=6e-4)
     assert np.isfinite(preset_res).all()
+    # docs/model.md quotes the tables as printed (a drift test: rerun the module if not)
+    doc = (Path(__file__).parents[2] / "docs" / "model.md").read_text(encoding="utf-8")
+    tables = [line for line in text.splitlines() if line.startswith("| ")]
+    missing = [line for line in tables if line not in doc]
+    assert not missing, "rerun `python -m vgc_study.geometry_fit` and update docs/model.md"
 
 
 def test_the_rescaled_plant_makes_pid_on_the_fit_what_it_is_on_the_default_arm():
