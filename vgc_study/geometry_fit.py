@@ -25,10 +25,14 @@ inequality the hinge max(0, ln(bound / model)) for ">=" and max(0, ln(model / bo
 for "<=" (0 when it holds). The cost is the sum of their squares.
 
 Point 2 is inconsistent with Point 1: the two configurations differ by 0.0033 rad in
-beta2, which moves the tip a few mm in every geometry of the scan, yet the paper's
+beta2, which moves the tip 0.7 to 13 mm in the geometries of the scan, yet the paper's
 tips are 22.6 mm apart (and its |Lambda| 4.3x). So two fits are reported: one with
 every number (``fit="all"``), and one that leaves Point 2's tip and |Lambda| out of
-the cost (``fit="without-point-2"``) while still reporting their residuals.
+the cost (``fit="without-point-2"``, the preset) while still reporting their residuals.
+
+``comparison_report`` runs the paper's gains, PID against VG, on the default paths on
+the default geometry and on the preset (with the default plant and with the plant
+rescaled to the preset's rod radius, ``rescaled_plant``).
 
 ``PYTHONPATH=. python -m vgc_study.geometry_fit`` prints the tables of
 docs/model.md ("Geometry fitted to the paper's numbers"); ``GEOMETRY_PRESETS`` in
@@ -364,7 +368,7 @@ def _params_row(label: str, g: Geometry) -> list[str]:
 
 
 def report() -> str:
-    """The markdown the module's ``main`` prints (about 10 s)."""
+    """The fit's tables, as ``main`` prints them before the comparison (about 4 s)."""
     default = Geometry()
     fits = {name: scan(name) for name in FITS}
     best = {name: min(results, key=lambda r: r.cost) for name, results in fits.items()}
