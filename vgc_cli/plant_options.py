@@ -1,9 +1,10 @@
 """The simulated plant's options shared by `vgc run` and `vgc tune`.
 
 ``--plant direct|two_mass`` picks the actuator model, ``--plant-option NAME=VALUE``
-(repeatable) sets any of its fields (docs/model.md lists them with their units), and
-``--arm-damping-scale`` scales Table 1's dampers. Errors name the field and what is
-allowed (vgc_core.make_plant does the checking).
+(repeatable) sets any of its fields (docs/model.md lists them with their units),
+``--arm-damping-scale`` scales Table 1's dampers and ``--arm-damping-per`` says whether
+they act once per coordinate (the paper's Eq. 16, default) or once per platform. Errors
+name the field and what is allowed (vgc_core.make_plant and ArmDynamics check).
 """
 
 from __future__ import annotations
@@ -12,11 +13,12 @@ import argparse
 import dataclasses
 
 from vgc_core import ArmDynamics, InvalidParameter, make_plant
+from vgc_core.dynamics import DAMPING_PER
 from vgc_core.plants import PLANT_KINDS, Plant
 
 
 def add_plant_options(p: argparse.ArgumentParser) -> None:
-    """--plant, --plant-option, --arm-damping-scale."""
+    """--plant, --plant-option, --arm-damping-scale, --arm-damping-per."""
     g = p.add_argument_group("simulated plant (docs/model.md)")
     g.add_argument("--plant", choices=tuple(PLANT_KINDS), default="direct",
                    help="actuator model: direct (the paper's, default) or two_mass")  # fmt: skip
@@ -25,6 +27,9 @@ def add_plant_options(p: argparse.ArgumentParser) -> None:
                    help=f"a plant field, repeatable; one of: {', '.join(names)}")  # fmt: skip
     g.add_argument("--arm-damping-scale", type=float, default=1.0, metavar="S",
                    help="factor on Table 1's arm dampers (default 1)")  # fmt: skip
+    g.add_argument("--arm-damping-per", choices=DAMPING_PER, default="coordinate",
+                   help="Table 1's dampers act once per coordinate (the paper's Eq. 16, "
+                        "default) or once per platform (n c, like the springs)")  # fmt: skip
 
 
 def plant_from_args(args: argparse.Namespace) -> tuple[Plant, ArmDynamics]:
@@ -36,7 +41,8 @@ def plant_from_args(args: argparse.Namespace) -> tuple[Plant, ArmDynamics]:
             raise InvalidParameter("--plant-option", item, "NAME=VALUE, e.g. friction_n=2")
         options[name.strip()] = value.strip()
     plant = make_plant(args.plant, options)
-    dynamics = ArmDynamics(damping_scale=args.arm_damping_scale)
+    dynamics = ArmDynamics(damping_scale=args.arm_damping_scale,
+                           damping_per=args.arm_damping_per)  # fmt: skip
     return plant, dynamics
 
 

@@ -3,8 +3,12 @@
 Each platform is a point mass ``m_i`` at its disk centre with a torsion spring and a
 torsion damper on each of its two Euler angles; the gripper is a point mass ``m_t``
 at the tip. Because every platform of a module shares that module's angles, the
-generalized stiffness and damping on (alpha_i, beta_i) are n k and n c (n platforms
-per module). With rod forces ``f`` entering by virtual work, T = J_lpsi^T f, the
+spring energy summed over the platforms (Eq. 15) gives a generalized stiffness n k on
+(alpha_i, beta_i) (n platforms per module). The damping follows Eq. 16 and the C
+matrix of Eq. 19, which add c_x, c_y once per generalized coordinate: D = diag(c_x,
+c_y, c_x, c_y) by default (``ArmDynamics.damping_per = "coordinate"``); the reading
+with one damper per platform like the springs, D = n diag(...), is the option
+``"platform"``. With rod forces ``f`` entering by virtual work, T = J_lpsi^T f, the
 equations of motion are
 
     M(psi) psi_ddot + C(psi, psi_dot) psi_dot + X(psi) + D psi_dot = J_lpsi^T f    (Eq. 7)
@@ -30,6 +34,7 @@ from .kinematics import ChainWork, _chain, _chain_scratch, _rods
 
 __all__ = [
     "ArmDynamics",
+    "DAMPING_PER",
     "DynamicsTerms",
     "dynamics_terms",
     "mechanical_energy",
@@ -45,7 +50,11 @@ D_KY = 3
 D_CX = 4
 D_CY = 5
 D_GRAVITY = 6
-D_SIZE = 7
+D_DAMP_PER_PLATFORM = 7  # 1.0: damping n c (one damper per platform), 0.0: c (Eq. 16)
+D_SIZE = 8
+
+DAMPING_PER = ("coordinate", "platform")
+"""The readings of Table 1's dampers ``ArmDynamics.damping_per`` accepts."""
 
 
 @dataclass(frozen=True)
@@ -61,22 +70,37 @@ class ArmDynamics:
     spring_y_nm_per_rad: float = 3.8
     """Torsion spring k_y about the Y direction (beta), per platform, N m/rad."""
     damping_x_nms_per_rad: float = 25.0
-    """Torsion damper c_x about X (alpha), per platform, N m s/rad."""
+    """Torsion damper c_x about X (alpha), N m s/rad: per coordinate or per platform as
+    ``damping_per`` says."""
     damping_y_nms_per_rad: float = 20.0
-    """Torsion damper c_y about Y (beta), per platform, N m s/rad."""
+    """Torsion damper c_y about Y (beta), N m s/rad (see ``damping_per``)."""
     gravity_m_per_s2: float = 9.81
     """Gravitational acceleration along -Z, m/s^2 (0 switches gravity off)."""
     damping_scale: float = 1.0
     """Factor on both dampers (1 = Table 1). Table 1's dampers make the arm heavily
-    overdamped (c/k ~ 6 s); the reproduction study asks what happens with a lightly
-    damped arm (e.g. 0.01: first mode ~0.8 Hz, damping ratio ~0.15, docs/model.md)."""
+    overdamped (c / (n k) ~ 2 s per coordinate, ~6 s per platform); the reproduction
+    study asks what happens with a lightly damped arm (docs/model.md)."""
+    damping_per: str = "coordinate"
+    """Where Table 1's dampers act. ``"coordinate"`` (default, the paper's Eq. 16 and
+    the C matrix of Eq. 19): c_x, c_y once on each generalized coordinate, D =
+    diag(c_x, c_y, c_x, c_y). ``"platform"``: one damper per platform like the springs
+    of Eq. 15, so D = n diag(c_x, c_y, c_x, c_y) -- this model's reading before it
+    followed Eq. 16, kept to measure what the choice changes (docs/model.md)."""
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
+            if name == "damping_per":
+                continue
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise InvalidParameter(name, value, "a finite number >= 0")
         if self.platform_mass_kg <= 0:
             raise InvalidParameter("platform_mass_kg", self.platform_mass_kg, "a mass > 0 kg")
+        if self.damping_per not in DAMPING_PER:
+            raise InvalidParameter("damping_per", self.damping_per, " or ".join(DAMPING_PER))
+
+    def damping_factor(self, platforms_per_module: int) -> int:
+        """The generalized damping on each angle over Table 1's c: n per platform, else 1."""
+        return platforms_per_module if self.damping_per == "platform" else 1
 
     def packed(self) -> np.ndarray:
         """The parameters as the flat float64 array the compiled kernels take."""
@@ -88,9 +112,12 @@ class ArmDynamics:
         d[D_CX] = self.damping_x_nms_per_rad * self.damping_scale
         d[D_CY] = self.damping_y_nms_per_rad * self.damping_scale
         d[D_GRAVITY] = self.gravity_m_per_s2
+        d[D_DAMP_PER_PLATFORM] = 1.0 if self.damping_per == "platform" else 0.0
         return d
 
-    def to_dict(self) -> dict[str, float]:
+    def to_dict(self) -> dict[str, object]:
+        """Plain JSON-ready dictionary (recordings' metadata: every field, with units in
+        its name, and ``damping_per``)."""
         return asdict(self)
 
 
@@ -98,14 +125,21 @@ class ArmDynamics:
 
 
 @njit(cache=True, inline="always")
+def _damping_factor(g, d):
+    """Generalized damping over c: n with a damper per platform, 1 per coordinate."""
+    return g[_g.G_PLATFORMS] if d[D_DAMP_PER_PLATFORM] != 0.0 else 1.0
+
+
+@njit(cache=True, inline="always")
 def _stiffness_damping(g, d, stiff, damp):
-    """Diagonal generalized stiffness n k and damping n c on psi (4 each)."""
+    """Diagonal generalized stiffness n k (Eq. 15) and damping c or n c on psi (4 each)."""
     n = g[_g.G_PLATFORMS]
+    nc = _damping_factor(g, d)
     for mod in range(2):
         stiff[2 * mod] = n * d[D_KX]
         stiff[2 * mod + 1] = n * d[D_KY]
-        damp[2 * mod] = n * d[D_CX]
-        damp[2 * mod + 1] = n * d[D_CY]
+        damp[2 * mod] = nc * d[D_CX]
+        damp[2 * mod + 1] = nc * d[D_CY]
 
 
 @njit(cache=True)
@@ -152,9 +186,10 @@ def _terms(psi, dpsi, g, d, terms):
         for b in range(a):
             M[a, b] = M[b, a]
     nplat = g[_g.G_PLATFORMS]
+    nc = _damping_factor(g, d)
     for mod in range(2):
-        bias[2 * mod] += nplat * (d[D_KX] * psi[2 * mod] + d[D_CX] * dpsi[2 * mod])
-        bias[2 * mod + 1] += nplat * (d[D_KY] * psi[2 * mod + 1] + d[D_CY] * dpsi[2 * mod + 1])
+        bias[2 * mod] += nplat * d[D_KX] * psi[2 * mod] + nc * d[D_CX] * dpsi[2 * mod]
+        bias[2 * mod + 1] += nplat * d[D_KY] * psi[2 * mod + 1] + nc * d[D_CY] * dpsi[2 * mod + 1]
     t = n_masses
     for i in range(3):
         tip[i] = ch_P[t, i]
