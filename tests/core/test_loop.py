@@ -11,6 +11,7 @@ import pytest
 from tests.core.held_backend import ZERO, HeldBackend
 from tests.waiting import wait_until
 from vgc_core import (
+    ArmDynamics,
     CirclePath,
     Controller,
     ControlLoop,
@@ -75,17 +76,26 @@ def test_trial_completes_and_result_matches_the_samples(circle_plan, kind):
         np.testing.assert_allclose(kp, 10500.0 / np.clip(lam, 0.1, 1000.0))
 
 
-@pytest.mark.parametrize("kind", ["pid", "vg"])
-def test_on_the_default_circle_S_is_almost_all_slope_not_oscillation(kind):
+@pytest.mark.parametrize("damping_per", ["coordinate", "platform"])
+def test_on_the_default_circle_S_is_mostly_slope_not_oscillation(damping_per):
     """The simulated arm lags the circle smoothly, so S mostly measures the lag's slope
-    inside each 40 ms window: S_osc, which removes that line, is a tiny part of S.
-    Measured on this model (3 s circle, the paper's gains, vgc_core at commit 8f13976):
-    mean_S_osc / mean_S = 8.8e-4 (PID: 1.98e-11 / 2.24e-8 m^2) and 9.3e-4 (VG:
-    3.26e-12 / 3.52e-9 m^2); 10 s trials give 8e-5. The bound keeps a 10x margin."""
-    result = run_trial(Simulator(), Controller(paper_gains("circle", kind)), CirclePath(),
-                       duration_s=3.0)  # fmt: skip
-    assert result.status == "completed"
-    assert 0 < result.mean_S_osc < 0.01 * result.mean_S
+    inside each 40 ms window: S_osc, which removes that line, is a small part of S.
+    Measured (3 s circle, the paper's gains), mean_S_osc / mean_S: with the damping of
+    Eq. 16 (the default) PID 1.25e-2 (3.30e-11 / 2.64e-9 m^2), VG 9.3e-4; with the n c
+    reading PID 8.8e-4, VG 9.3e-4. So the lighter arm lets PID oscillate relatively
+    more than the (stiffer) paper-gain VG, and on the heavy one S is 99.9 % slope."""
+    ratios = {}
+    for kind in ("pid", "vg"):
+        sim = Simulator(dynamics=ArmDynamics(damping_per=damping_per))
+        result = run_trial(sim, Controller(paper_gains("circle", kind)), CirclePath(),
+                           duration_s=3.0)  # fmt: skip
+        assert result.status == "completed"
+        ratios[kind] = result.mean_S_osc / result.mean_S
+    assert 0 < ratios["vg"] < 0.01
+    if damping_per == "platform":
+        assert 0 < ratios["pid"] < 0.01
+    else:
+        assert ratios["vg"] < ratios["pid"] < 0.1
 
 
 def test_stop_from_another_thread_ends_with_stopped(circle_plan):
