@@ -10,6 +10,8 @@ Conventions: SI units (m, rad, s, V, N); configurations psi = [alpha1, beta1, al
 beta2]; the argument order is (geometry, psi, ...) throughout.
 """
 
+import vgc_core.kernel_cache  # noqa: F401 - first: points numba's cache at this version's folder
+
 from . import defaults
 from .backends import Backend, SampleBlock, Simulator
 from .backends.base import Sample
