@@ -51,7 +51,18 @@ from vgc_core.paths import default_path
 from vgc_core.plants import Plant
 from vgc_core.tuning import SPAN_DECADES
 
-from .contract import Claim, Section, claim, md_table, num, pct, reduction_percent, sci
+from .contract import (
+    Claim,
+    Section,
+    claim,
+    md_table,
+    num,
+    red,
+    reduction_percent,
+    sci,
+    share_verdict,
+    verdict,
+)
 from .figures import pyplot, save
 from .tracking import (
     MAX_RMS_ERROR_M,
@@ -185,15 +196,15 @@ def plant_verdicts(results: list[dict[str, object]],
     for plant, rs in by_plant.items():
         parts = []
         for r in rs:
-            rho, red = float(r["rho"]), r["reduction"]
+            rho, reduction = float(r["rho"]), r["reduction"]
             i = bool(np.isfinite(rho) and rho > threshold)
-            ii = red is not None and float(red) > 0
+            ii = reduction is not None and float(reduction) > 0
             if i and ii:
                 both.append(f"{plant} on the {r['path']}")
             q = r.get("qualified") or {}
             found = [c.upper() for c in ("pid", "vg") if q.get(c)]
-            if red is not None:
-                red_text = f"VG {'reduced' if ii else 'raised'} mean S by {abs(float(red)):.1f}%"
+            if reduction is not None:
+                red_text = f"VG vs PID mean S {red(float(reduction))}"
             elif len(found) == 1:
                 red_text = f"only {found[0]} found gains within the error bound"
             else:
@@ -217,8 +228,9 @@ def plant_verdicts(results: list[dict[str, object]],
 
 def _holds(t: dict[str, object], threshold: float = CORRELATION_HOLDS) -> bool:
     """Both conditions on one plant and path: rho above the threshold, VG lower S."""
-    rho, red = float(t["rho"]), t["reduction"]
-    return bool(np.isfinite(rho) and rho > threshold and red is not None and float(red) > 0)
+    rho, reduction = float(t["rho"]), t["reduction"]
+    return bool(np.isfinite(rho) and rho > threshold and reduction is not None
+                and float(reduction) > 0)  # fmt: skip
 
 
 def _paper_gains_qualify(sim: Simulator, servo: ServoSettings, plan) -> dict[str, bool]:
@@ -311,16 +323,16 @@ def run(quick: bool, figures_dir: pathlib.Path, *, seed: int = 0) -> Section:
                 [
                     t["plant"],
                     t["path"],
-                    pct(t["reduction"]),
-                    pct(w["reduction"]),
+                    red(t["reduction"]),
+                    red(w["reduction"]),
                     gains_cell(w["best"]["pid"], 3),
                     gains_cell(w["best"]["vg"], 3),
                 ]
             )
             conclusions.append(
                 f"Re-tuned with ±{WIDE_SPAN_DECADES:g} decades (same budget for both), "
-                f"{t['plant']} on the {t['path']}: VG vs PID {pct(w['reduction'])} (±"
-                f"{SPAN_DECADES:g}: {pct(t['reduction'])}); condition (ii) "
+                f"{t['plant']} on the {t['path']}: VG vs PID {red(w['reduction'])} (±"
+                f"{SPAN_DECADES:g}: {red(t['reduction'])}); condition (ii) "
                 + ("still holds." if still else "no longer holds.")
             )
         wide_md = ("\n\nWhere both conditions hold, PID and VG re-tuned with the paper's "
@@ -330,12 +342,31 @@ def run(quick: bool, figures_dir: pathlib.Path, *, seed: int = 0) -> Section:
                               wrows))  # fmt: skip
     conclusions += _range_notes(tuned, rows)
     figures.append(_verdict_figure(tuned, figures_dir))
+    holds = [t for t in both if t.get("wide_reduction", t["reduction"]) is not None
+             and float(t.get("wide_reduction", t["reduction"])) > 0]  # fmt: skip
+    where = "; ".join(f"{t['plant']} on the {t['path']}" for t in holds) or "none"
+    verdicts = [verdict(
+        "oscillation grows with |Λ| under fixed gains and a tuned VG beats a tuned PID, "
+        "across drive models and arm damping (Sec. 3.3, 4.2)",
+        "yes (one plant, the real robot)",
+        f"both held in {len(holds)} of {len(tuned)} plant and path cases",
+        share_verdict(len(holds), len(tuned)),
+        f"where both held: {where}" + ("" if quick else
+                                       f" (the win re-checked at ±{WIDE_SPAN_DECADES:g} decades)"),
+    )]  # fmt: skip
+    findings = [
+        f"Across {len(tuned)} drive models, arm dampings and paths, the premise (ρ > "
+        f"{CORRELATION_HOLDS:g}) and a tuned VG win held together in {len(holds)}"
+        + (f" ({where})." if holds else ".")
+    ]
     return Section(
         title="Does tip oscillation grow with |Lambda|, and does tuned VG win? Per plant",
         markdown=_markdown(rows, quick, cfg) + _tuned_markdown(tuned, cfg, seed) + wide_md,
         claims=_claims(tuned, cfg, seed),
         figures=figures,
         conclusions=conclusions,
+        verdicts=verdicts,
+        findings=findings,
         data={"first_half": rows, "cases": [list(c) for c in cases],
               "tuned": [{k: t.get(k) for k in ("plant", "path", "rho", "reduction",
                                                 "rho_tuned_pid", "wide_reduction")}
@@ -412,7 +443,7 @@ def _tuned_markdown(tuned: list[dict[str, object]], cfg: Settings, seed: int) ->
                 f"{t['rho']:.2f}",
                 num(t["rho_tuned_pid"], 2),
                 *cells,
-                pct(t["reduction"]),
+                red(t["reduction"]),
                 f"PID {'yes' if pq['pid'] else 'no'}, VG {'yes' if pq['vg'] else 'no'}",
             ]
         )
@@ -456,15 +487,15 @@ def _range_notes(tuned: list[dict[str, object]], rows: list[dict[str, object]]) 
 def _claims(tuned: list[dict[str, object]], cfg: Settings, seed: int) -> list[Claim]:
     out = []
     for t in tuned:
-        rho, red = float(t["rho"]), t["reduction"]
+        rho, reduction = float(t["rho"]), t["reduction"]
         i = bool(np.isfinite(rho) and rho > CORRELATION_HOLDS)
-        ii = red is not None and float(red) > 0
+        ii = reduction is not None and float(reduction) > 0
         out.append(
             claim(
                 f"fixed-gain oscillation grows with |Λ| and tuned VG cuts mean S "
                 f"({t['plant']}, {t['path']})",
                 f"yes (Sec. 3.3); VG cuts S by {PAPER_REDUCTION[t['path']]}%",
-                f"ρ = {rho:.2f}; VG vs PID {pct(red)}",
+                f"ρ = {rho:.2f}; VG vs PID {red(reduction)}",
                 f"(i) ρ > {CORRELATION_HOLDS:g}: {'yes' if i else 'no'}; (ii) VG lower S: "
                 f"{'yes' if ii else 'no'}",
                 f"ρ under a tenth of Table 2's PID; tuning {cfg.budget} trials each, seed {seed}",
@@ -502,32 +533,36 @@ def _figures(series: dict, figures_dir: pathlib.Path) -> list[str]:
 
 
 def _verdict_figure(tuned: list[dict[str, object]], figures_dir: pathlib.Path) -> str:
-    """rho (fixed gains) against VG's reduction after tuning, one point per plant and
-    path; the shaded quadrant is where the paper's phenomenon would sit."""
+    """rho (fixed gains) against VG's mean S over PID's after tuning (log axis: a
+    reduction of 90 % is 0.1, a VG 100x worse is 100), one point per plant and path;
+    the shaded quadrant is where the paper's phenomenon would sit."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(9, 5.5))
-    ax.axvspan(CORRELATION_HOLDS, 1.0, ymin=0.5, ymax=1.0, color="#d8f0d8", lw=0,
-               label=f"both hold: rho > {CORRELATION_HOLDS:g} and VG lower S")  # fmt: skip
     markers = {"line": "o", "circle": "s"}
     plants = list(dict.fromkeys(str(t["plant"]) for t in tuned))
     labelled: set[str] = set()
+    ratios = []
     for t in tuned:
-        red, plant = t["reduction"], str(t["plant"])
-        if red is None:
+        reduction, plant = t["reduction"], str(t["plant"])
+        if reduction is None:
             continue
-        ax.scatter(float(t["rho"]), float(red), marker=markers.get(str(t["path"]), "o"),
+        ratio = 1.0 - float(reduction) / 100.0
+        ratios.append(ratio)
+        ax.scatter(float(t["rho"]), ratio, marker=markers.get(str(t["path"]), "o"),
                    color=f"C{plants.index(plant) % 10}", s=40,
                    label=None if plant in labelled else plant)  # fmt: skip
         labelled.add(plant)
-    ax.set_yscale("symlog", linthresh=10.0)
-    top = max([abs(float(t["reduction"])) for t in tuned if t["reduction"] is not None]
-              + [100.0])  # fmt: skip
-    ax.set_ylim(-top * 2, top * 2)
+    ax.set_yscale("log")
+    lo = min([*ratios, 0.1]) / 2.0
+    hi = max([*ratios, 10.0]) * 2.0
+    ax.set_ylim(lo, hi)
     ax.set_xlim(-1.0, 1.0)
-    ax.axhline(0.0, color="k", lw=0.6)
+    ax.fill_between([CORRELATION_HOLDS, 1.0], lo, 1.0, color="#d8f0d8", lw=0,
+                    label=f"both hold: rho > {CORRELATION_HOLDS:g} and VG lower S")  # fmt: skip
+    ax.axhline(1.0, color="k", lw=0.6)
     ax.axvline(CORRELATION_HOLDS, color="k", lw=0.6, ls=":")
     ax.set_xlabel("rho of S(k) with |Lambda|(k), fixed PID (a tenth of Table 2)")
-    ax.set_ylabel("VG's mean-S reduction vs PID after tuning, % (symlog)")
+    ax.set_ylabel("VG's mean S / PID's after tuning (log; below 1: VG lower)")
     ax.set_title("Per plant: circles = line, squares = circle; points without a "
                  "qualifying tuned pair are left out", fontsize=9)  # fmt: skip
     ax.legend(fontsize=7, loc="lower left")

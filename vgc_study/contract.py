@@ -7,13 +7,19 @@ import math
 from typing import NotRequired, TypedDict
 
 __all__ = [
+    "VERDICTS",
     "Claim",
     "Section",
+    "Verdict",
+    "verdict",
+    "share_verdict",
     "claim",
     "md_table",
     "num",
     "pct",
     "percent_higher",
+    "red",
+    "points_apart",
     "reduction_percent",
     "sci",
 ]
@@ -29,6 +35,38 @@ class Claim(TypedDict):
     note: str
 
 
+VERDICTS = ("reproduced", "partly", "not reproduced", "not testable on this model")
+"""The verdicts the report's opening table may give a claim."""
+
+
+class Verdict(TypedDict):
+    """One row of the report's opening table: a claim of the paper and what we found."""
+
+    claim: str
+    paper: str
+    ours: str
+    verdict: str
+    """One of ``VERDICTS``, decided by the experiment from its measured numbers."""
+    reason: str
+    """One line: why this verdict."""
+
+
+def verdict(claim: str, paper: str, ours: str, verdict: str, reason: str) -> Verdict:
+    if verdict not in VERDICTS:
+        raise ValueError(f"verdict {verdict!r} is not one of {VERDICTS}")
+    return Verdict(claim=claim, paper=paper, ours=ours, verdict=verdict, reason=reason)
+
+
+def share_verdict(hits: int, total: int) -> str:
+    """'reproduced' when every case shows the effect, 'partly' when some do, else 'not
+    reproduced' (and 'not testable on this model' with no case at all)."""
+    if total == 0:
+        return "not testable on this model"
+    if hits == total:
+        return "reproduced"
+    return "partly" if hits else "not reproduced"
+
+
 class Section(TypedDict):
     """What ``run()`` of an experiment module returns."""
 
@@ -39,6 +77,11 @@ class Section(TypedDict):
     """PNG paths relative to the figures folder."""
     conclusions: NotRequired[list[str]]
     """Plain-language sentences filled with measured numbers (optional)."""
+    verdicts: NotRequired[list[Verdict]]
+    """The experiment's rows of the report's opening verdict table (optional)."""
+    findings: NotRequired[list[str]]
+    """Sentences for the report's opening paragraph of what the study found, filled
+    with measured numbers (optional)."""
     data: NotRequired[dict[str, object]]
     """The measured numbers behind the markdown (optional; for tests and reuse)."""
 
@@ -65,6 +108,25 @@ def pct(value: float | None) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "n/a"
     return f"{value:.1f}%"
+
+
+def red(value: float | None) -> str:
+    """A reduction as the report shows it: '62.1 %', '−43.0 %', and beyond -100 % a
+    ratio ('3,550× higher'): the one formatting of ``vgc_core.reduction``, shared with
+    `vgc compare` and the dashboard."""
+    from vgc_core.reduction import reduction_text
+
+    return reduction_text(value)
+
+
+def points_apart(ours: float | None, paper: float) -> str:
+    """Our reduction against the paper's, in percentage points; a ratio-sized
+    difference (ours beyond -100 %) is not written as thousands of points."""
+    if ours is None or not math.isfinite(ours):
+        return "n/a"
+    if ours < -100.0:
+        return "opposite sign (VG higher)"
+    return f"{ours - paper:+.1f} percentage points"
 
 
 def reduction_percent(reference: float, other: float) -> float:

@@ -83,10 +83,36 @@ def _machine() -> str:
             f"{numba.__version__}")  # fmt: skip
 
 
+def _our_choices() -> list[str]:
+    """The choices the paper does not make, named as ours, with their values read from
+    the code (so the list cannot drift from what ran)."""
+    from vgc_core import ArmDynamics, DirectDrive, Geometry
+    from vgc_core.fluctuation import SAMPLE_PERIOD_S, WINDOW
+
+    plant, arm, geometry = DirectDrive(), ArmDynamics(), Geometry()
+    return [
+        f"S is sampled every {SAMPLE_PERIOD_S * 1000:g} ms with a window of m = {WINDOW} "
+        "samples (the paper gives m, not the sampling period), and the control rate is "
+        "1 kHz: both ours.",
+        f"Arm damping: Table 1's c once per generalized coordinate (Eq. 16, "
+        f"`damping_per={arm.damping_per!r}`); the reading with a damper per platform (n c) "
+        "is run beside it where it matters (experiment 3 (a); docs/model.md).",
+        f"Motor: a proportional element with K_m = {plant.force_per_volt:g} N/V and a "
+        f"{plant.force_limit_n:g} N limit (the paper gives neither).",
+        f"Geometry: rod circle radius {geometry.rod_radius_m * 1000:g} mm, "
+        f"{geometry.platforms_per_module} platforms per module (the paper gives neither; "
+        "a geometry fitted to its |Λ| numbers is in docs/model.md).",
+        "Path sizes and trial lengths where the paper gives none (experiment 3).",
+    ]
+
+
 def render(result: ReportResult, quick: bool, seed: int, started: datetime) -> str:
-    """The report's Markdown."""
+    """The report's Markdown: the verdict first, what the study found, the choices that
+    are ours, then the details."""
     root = Path(__file__).resolve().parents[1]
     names = list(result.sections)
+    verdicts = [v for name in names for v in result.sections[name].get("verdicts", [])]
+    findings = [f for name in names for f in result.sections[name].get("findings", [])]
     lines = [
         "# Reproduction of the paper's study",
         "",
@@ -94,6 +120,21 @@ def render(result: ReportResult, quick: bool, seed: int, started: datetime) -> s
         "do not edit by hand (run the command again). Paper: \"Variable-gain control for "
         "continuum robots based on velocity sensitivity\", Mechanism and Machine Theory 2021. "
         "Model and every choice: [model.md](model.md).",
+        "",
+        "## Verdict",
+        "",
+        md_table(["claim", "paper", "ours", "verdict", "why"],
+                 [[v["claim"], v["paper"], v["ours"], f"**{v['verdict']}**", v["reason"]]
+                  for v in verdicts]),
+        "## What the study found",
+        "",
+        " ".join(findings),
+        "",
+        "## Choices that are ours",
+        "",
+        *[f"- {c}" for c in _our_choices()],
+        "",
+        "## How it was run",
         "",
         md_table(["", ""], [
             ["mode", "quick (small grids, short trials, small tuning budgets: a pipeline "
@@ -104,7 +145,7 @@ def render(result: ReportResult, quick: bool, seed: int, started: datetime) -> s
             ["run time", ", ".join(f"{n} {result.seconds[n]:.1f} s" for n in names)
              + f"; total {result.total_s:.1f} s"],
         ]).replace("|  |  |\n|---|---|\n", "| what | value |\n|---|---|\n"),
-        "## Claims: the paper's values beside ours",
+        "## Every claim in detail: the paper's values beside ours",
         "",
     ]  # fmt: skip
     rows = [

@@ -21,7 +21,7 @@ import numpy as np
 
 from vgc_core import Controller, PIDGains, StepPath, UnreachablePath
 
-from .contract import Section, claim, md_table, num, pct, sci
+from .contract import Section, claim, md_table, num, pct, sci, verdict
 from .figures import pyplot, save
 from .metrics import SETTLING_BAND, StepMetrics, rank_correlation, step_metrics
 from .simulate import TrialRun, run_series
@@ -256,5 +256,40 @@ def run(quick: bool, figures_dir: Path) -> Section:
                           "settling": o.metrics.settling_time_s, "mean_S": o.mean_S,
                           "max_S": o.max_S} for n, o in outcomes.items()},
             "sweep": sweep, "rho": rho}  # fmt: skip
+    worse_y = more(ax_, ay_) == "yes"
+    premise = rho["mean_S"]
+    verdicts = [
+        verdict(
+            "with fixed gains, oscillation grows with |Λ| (Sec. 3.3: the premise of VG)",
+            "yes (two pairs of moves)", f"Spearman ρ(mean S, |Λ|) = {num(premise, 2)} over "
+            f"{len(sweep)} small moves",
+            "reproduced" if premise >= 0.3 else "not reproduced",
+            f"mean S {_trend(premise)} on this model's sweep of start configurations",
+        ),
+        verdict(
+            "at point A the move along Y (higher |Λ|) is rougher than along X (3.3.3, Fig. 6)",
+            "yes", f"overshoot {pct(ax_.metrics.overshoot_percent)} vs "
+            f"{pct(ay_.metrics.overshoot_percent)}, mean S {sci(ax_.mean_S)} vs "
+            f"{sci(ay_.mean_S)} m²",
+            "reproduced" if worse_y else "not reproduced",
+            "Y is worse on overshoot and mean S" if worse_y else
+            "Y is not worse on both overshoot and mean S",
+        ),
+        verdict(
+            "point 2 (|Λ| 4.3x higher) overshoots more than point 1 (3.3.2, Fig. 5)", "yes",
+            f"|Λ2| / |Λ1| = {p2.lambda0 / p1.lambda0:.2f}",
+            "not testable on this model" if p2.lambda0 / p1.lambda0 < 2 else
+            ("reproduced" if more(p1, p2) == "yes" else "not reproduced"),
+            "our points 1 and 2 have nearly equal |Λ| (experiment 1), so they cannot test "
+            "the effect of |Λ|" if p2.lambda0 / p1.lambda0 < 2 else "",
+        ),
+    ]  # fmt: skip
+    findings = [
+        "With fixed PID gains, this model's small moves "
+        + ("oscillate more" if premise >= 0.3 else "do not oscillate more")
+        + f" where |Λ| is high (ρ(mean S, |Λ|) = {num(premise, 2)}): the premise VG is built "
+        + ("on holds here." if premise >= 0.3 else "on does not hold on this model's arm.")
+    ]
     return Section(title="Small moves with fixed PID gains (Sec. 3.3.2, 3.3.3)", markdown=md,
-                   claims=claims, figures=figures, conclusions=conclusions, data=data)  # fmt: skip
+                   claims=claims, figures=figures, conclusions=conclusions, data=data,
+                   verdicts=verdicts, findings=findings)  # fmt: skip

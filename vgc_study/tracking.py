@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from vgc_core import (
+    ArmDynamics,
     Controller,
     DirectDrive,
     PIDGains,
@@ -36,10 +37,24 @@ from vgc_core.backends.simulator import batch_scores
 from vgc_core.defaults import DEFAULT_DURATION_S, paper_gains
 from vgc_core.fluctuation import SAMPLE_PERIOD_S, sample_stride
 from vgc_core.paths import default_path
+from vgc_core.recording.caveats import GAIN_TOLERANCE
 from vgc_core.recording.compare import comparison_figure, series_from_columns
+from vgc_core.reduction import format_ratio
 from vgc_core.tuning import SPAN_DECADES, TuneResult, tune
 
-from .contract import Section, claim, md_table, num, pct, reduction_percent, sci
+from .contract import (
+    Section,
+    Verdict,
+    claim,
+    md_table,
+    num,
+    points_apart,
+    red,
+    reduction_percent,
+    sci,
+    share_verdict,
+    verdict,
+)
 from .metrics import CHATTER_CUTOFF_HZ, high_frequency_rms
 from .simulate import TrialRun, compare_runs, run_series
 
@@ -185,12 +200,60 @@ def _red(a: float | None, b: float | None) -> float | None:
     return reduction_percent(a, b) if a and b is not None else None
 
 
-def _verdict(red: float | None, where: str) -> str:
-    if red is None:
+def red_higher(reduction: float) -> str:
+    """How much higher B is, for a negative reduction: '43.0 % higher', '3,550× PID's'."""
+    if reduction < -100.0:
+        return f"{format_ratio(1.0 - reduction / 100.0)} PID's"
+    return f"{-reduction:.1f} % higher"
+
+
+def _verdict(reduction: float | None, where: str) -> str:
+    if reduction is None:
         return f"no comparison on the {where} (a controller had no qualifying run)"
-    if red >= 0:
-        return f"VG reduced mean S on the {where} by {red:.1f}%"
-    return f"PID beat VG on the {where}: VG's mean S was {-red:.1f}% higher"
+    if reduction >= 0:
+        return f"VG reduced mean S on the {where} by {reduction:.1f} %"
+    return f"PID beat VG on the {where}: VG's mean S was {red_higher(reduction)}"
+
+
+def like_for_like(pid, vg, matched) -> dict[str, object]:
+    """What separates stiffness, lag and the varying gain in a paper-gain comparison:
+    S_osc reductions (VG and matched VG against PID), VG's mean kp and kd over PID's,
+    and each trial's share of S that is not oscillation (the lag slope)."""
+
+    def share(r) -> float | None:
+        return 1.0 - r.mean_S_osc / r.mean_S if r.mean_S and r.mean_S_osc is not None else None
+
+    ok = [r for r in (pid, vg, matched) if r.status == "completed"]
+    return {
+        "osc_reduction": _red(pid.mean_S_osc, vg.mean_S_osc),
+        "matched_osc_reduction": _red(pid.mean_S_osc, matched.mean_S_osc),
+        "matched_result": matched,
+        "kp_ratio": vg.kp.mean / pid.kp.mean if vg.kp and pid.kp else None,
+        "kd_ratio": vg.kd.mean / pid.kd.mean if vg.kd and pid.kd else None,
+        "lag_share": {c: share(r) for c, r in (("pid", pid), ("vg", vg))},
+        "all_completed": len(ok) == 3,
+    }
+
+
+def damping_reading(kind: str, duration_s: float, damping_per: str) -> dict[str, object]:
+    """(a) on another reading of Table 1's dampers (docs/model.md): PID and VG at the
+    paper's gains and VG matched to that PID, their mean S and S_osc reductions."""
+
+    def sim() -> Simulator:
+        return Simulator(dynamics=ArmDynamics(damping_per=damping_per))
+
+    path = default_path(kind)
+    pid_gains = paper_gains(kind, "pid")
+    pid = run_series(Controller(pid_gains), path, duration_s, simulator=sim()).result
+    vg = run_series(Controller(paper_gains(kind, "vg")), path, duration_s,
+                    simulator=sim()).result  # fmt: skip
+    lam = pid.lambda_norm.mean
+    matched_gains = VGGains(k1=pid_gains.kp * lam, ki=pid_gains.ki, k2=pid_gains.kd / lam)
+    matched = run_series(Controller(matched_gains), path, duration_s, simulator=sim()).result
+    return {"damping_per": damping_per, "pid": pid, "vg": vg,
+            "reduction": _red(pid.mean_S, vg.mean_S),
+            "matched_reduction": _red(pid.mean_S, matched.mean_S),
+            **like_for_like(pid, vg, matched)}  # fmt: skip
 
 
 def _figure(a: TrialRun, b: TrialRun, la: str, lb: str, title: str, figures_dir: Path,
@@ -213,7 +276,7 @@ def run(quick: bool, figures_dir: Path, *, seed: int = 0) -> Section:
         for c in ("pid", "vg"):
             runs[("table2", kind, c)] = run_series(Controller(paper_gains(kind, c)),
                                                    default_path(kind), dur)  # fmt: skip
-        name, red = _figure(runs[("table2", kind, "pid")], runs[("table2", kind, "vg")],
+        name, reduction = _figure(runs[("table2", kind, "pid")], runs[("table2", kind, "vg")],
                             "paper gains", "paper gains",
                             f"{kind}: the paper's gains, PID (A) vs VG (B), {dur:g} s",
                             figures_dir, f"tracking_{kind}_paper_gains.png")  # fmt: skip
@@ -227,8 +290,13 @@ def run(quick: bool, figures_dir: Path, *, seed: int = 0) -> Section:
             "matched": matched,
             "matched_reduction": _red(runs[("table2", kind, "pid")].result.mean_S, matched_s),
             "lambda_mean": lam_mean,
-"reduction": red, **{c: runs[("table2", kind, c)].result for c in
+            **like_for_like(runs[("table2", kind, "pid")].result,
+                            runs[("table2", kind, "vg")].result,
+                            runs[("matched", kind, "vg")].result),
+"reduction": reduction, **{c: runs[("table2", kind, c)].result for c in
                                               ("pid", "vg")}}  # fmt: skip
+    other_damping = {kind: damping_reading(kind, cfg.durations_s[kind], "platform")
+                     for kind in PATHS}  # (a) again on the n c reading of the dampers
     tuned: dict[str, dict[str, list[TuneResult]]] = {}
     best: dict[str, dict[str, TuneResult | None]] = {}
     tuned_red: dict[str, float | None] = {}
@@ -272,7 +340,8 @@ def run(quick: bool, figures_dir: Path, *, seed: int = 0) -> Section:
         for sigma in NOISE_LEVELS_M:
             noise.setdefault((which, kind, sigma), {})[c] = measured_mean_S(r, sigma, rng)
     floor = {sigma: _noise_floor(sigma, rng) for sigma in NOISE_LEVELS_M}
-    extra: dict[str, dict] = {"chatter": {}, "task": {}, "wide": {}}
+    extra: dict[str, dict] = {"chatter": {}, "task": {}, "wide": {},
+                              "other_damping": other_damping}  # fmt: skip
     for kind in PATHS:  # (b) chatter of every tuned result and of the paper's gains
         dur = cfg.durations_s[kind]
         for c in ("pid", "vg"):
@@ -300,6 +369,142 @@ def run(quick: bool, figures_dir: Path, *, seed: int = 0) -> Section:
                                                   span_decades=WIDE_SPAN_DECADES)  # fmt: skip
     return _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, floor,
                     figures, extra, quick)  # fmt: skip
+
+
+def _like_for_like_md(table2: dict[str, dict], other: dict[str, dict]) -> str:
+    """(a)'s numbers that say what a reduction is made of, on both damping readings."""
+
+    def ratio(v: float | None) -> str:
+        return "n/a" if v is None else f"{v:.2f}"
+
+    def lag(t: dict) -> str:
+        return " / ".join("n/a" if (x := t["lag_share"][c]) is None else f"{100 * x:.1f} %"
+                          for c in ("pid", "vg"))  # fmt: skip
+
+    rows = []
+    for reading, tables in (("c per coordinate (Eq. 16, default)", table2),
+                            ("n c per module (one damper per platform)", other)):  # fmt: skip
+        for k in PATHS:
+            t = tables[k]
+            rows.append([k, reading, ratio(t["kp_ratio"]), ratio(t["kd_ratio"]), lag(t),
+                         red(t["reduction"]), red(t["osc_reduction"]),
+                         red(t["matched_reduction"]), red(t["matched_osc_reduction"])])  # fmt: skip
+    return (
+        "\n**Stiffness, lag and the varying gain.** The oscillation index S_osc is S of "
+        "the error after removing each window's straight-line trend (docs/model.md): zero "
+        "for a smooth lag. 'lag share' is the part of S that S_osc removes. 'VG mean kp / "
+        "PID's' over 1 means the paper's VG is the stiffer servo. 'matched' is VG with PID's "
+        "gains at the path's mean |Λ|, so that only the variation of its gains differs. "
+        "Both readings of Table 1's dampers (docs/model.md, 'What the damping reading "
+        "changes'):\n\n"
+        + md_table(["path", "damping", "VG mean kp / PID's", "VG mean kd / PID's",
+                    "lag share of S, PID / VG", "VG vs PID (S)", "VG vs PID (S_osc)",
+                    "matched VG vs PID (S)", "matched VG vs PID (S_osc)"], rows)
+    )  # fmt: skip
+
+
+LAG_DOMINATED = 0.9
+"""A trial whose S is more than 90 % lag slope (S_osc under 10 % of S) is lag-dominated."""
+
+
+def _lag_text(lags: list[float]) -> str:
+    """How many paper-gain trials have an S that is mostly lag slope, and how much of S
+    is oscillation in the others."""
+    lagging = [x for x in lags if x > LAG_DOMINATED]
+    text = (f"in {len(lagging)} of {len(lags)} paper-gain trials more than "
+            f"{100 * LAG_DOMINATED:.0f} % of S is lag slope")  # fmt: skip
+    others = [1.0 - x for x in lags if x <= LAG_DOMINATED]
+    if others:
+        text += f"; in the others S_osc is {100 * min(others):.0f}-{100 * max(others):.0f} % of S"
+    return text
+
+
+def _tracking_verdicts(table2: dict[str, dict], other: dict[str, dict],
+                       tuned_red: dict[str, float | None]) -> list[Verdict]:  # fmt: skip
+    """Experiment 3's rows of the opening table, decided from its numbers."""
+    paper = " / ".join(f"{PAPER_REDUCTION[k]:g} %" for k in PATHS)
+
+    def per_path(values: dict[str, float | None]) -> str:
+        return ", ".join(f"{k} {red(values[k])}" for k in PATHS)
+
+    def wins(values: dict[str, float | None]) -> list[str]:
+        return [k for k in PATHS if values[k] is not None and values[k] > 0]
+
+    s_red = {k: table2[k]["reduction"] for k in PATHS}
+    kp = [r for k in PATHS if (r := table2[k]["kp_ratio"]) is not None]
+    stiff = bool(kp) and max(kp) > GAIN_TOLERANCE
+    lags = [x for k in PATHS for x in table2[k]["lag_share"].values() if x is not None]
+    s_wins = wins(s_red)
+    if len(s_wins) == len(PATHS):
+        v1 = "partly" if stiff else "reproduced"
+    else:
+        v1 = "partly" if s_wins else "not reproduced"
+    reason1 = f"VG's S is lower on {len(s_wins)} of 3 paths"
+    if stiff:
+        reason1 += (f", but its mean kp is {min(kp):.1f}-{max(kp):.1f}x PID's: mostly "
+                    "stiffness, not the varying gain")  # fmt: skip
+    if lags:
+        reason1 += f"; {_lag_text(lags)}"
+    osc = {k: table2[k]["matched_osc_reduction"] for k in PATHS}
+    osc_alt = {k: other[k]["matched_osc_reduction"] for k in PATHS}
+    osc_wins, alt_wins = wins(osc), wins(osc_alt)
+    tuned_wins = wins(tuned_red)
+    return [
+        verdict("VG lowers mean S against PID with the paper's gains (4.2.1, 4.2.2, 5.2)",
+                paper, per_path(s_red), v1, reason1),
+        verdict("the varying gain itself suppresses oscillation (VG matched to PID's mean "
+                "gains, measured by S_osc)", "yes (the paper's reading of its results)",
+                per_path(osc), share_verdict(len(osc_wins), len(PATHS)),
+                f"lower S_osc on {', '.join(osc_wins) or 'no path'} with Eq. 16's damping; "
+                f"on {', '.join(alt_wins) or 'no path'} with the n c reading (the choice "
+                "decides it)" if set(osc_wins) != set(alt_wins) else
+                f"lower S_osc on {', '.join(osc_wins) or 'no path'} on both damping readings"),
+        verdict("VG beats PID when each is tuned for the path (Table 2's gains 'achieve the "
+                "best control performance')", paper, per_path(tuned_red),
+                share_verdict(len(tuned_wins), len(PATHS)),
+                "equal-budget cross-entropy tuning, the same error bound for both"),
+    ]  # fmt: skip
+
+
+def _tracking_findings(table2: dict[str, dict], other: dict[str, dict],
+                       tuned_red: dict[str, float | None]) -> list[str]:  # fmt: skip
+    """Experiment 3's sentences for the report's opening paragraph."""
+    lags = [x for k in PATHS for x in table2[k]["lag_share"].values() if x is not None]
+    kp = [r for k in PATHS if (r := table2[k]["kp_ratio"]) is not None]
+    s_wins = [k for k in PATHS if (r := table2[k]["reduction"]) is not None and r > 0]
+    osc_wins = [k for k in PATHS if (r := table2[k]["matched_osc_reduction"]) is not None
+                and r > 0]  # fmt: skip
+    alt_wins = [k for k in PATHS if (r := other[k]["matched_osc_reduction"]) is not None
+                and r > 0]  # fmt: skip
+    tuned_wins = [k for k in PATHS if (r := tuned_red[k]) is not None and r > 0]
+    out = []
+    if lags:
+        out.append(f"What S measures: {_lag_text(lags)} (the slope of a smooth tracking error "
+                   "inside the 40 ms window, which S_osc removes); a lower S there means less "
+                   "lag, not less oscillation.")  # fmt: skip
+    if kp:
+        out.append(
+            f"With the paper's gains VG has the lower S on {len(s_wins)} of 3 paths "
+            f"({', '.join(s_wins) or 'none'}), but its mean kp is {min(kp):.1f}-{max(kp):.1f}x "
+            "PID's: Table 2's k1, k2 were set for the paper's larger |Λ|, so on this model "
+            "the comparison is mostly one of stiffness."
+        )
+    out.append(
+        "Like for like (VG with PID's mean gains), VG's S_osc is lower on "
+        f"{', '.join(osc_wins) or 'no path'} with Eq. 16's damping and on "
+        f"{', '.join(alt_wins) or 'no path'} with the n c reading; after equal-budget tuning "
+        f"VG beats PID on {', '.join(tuned_wins) or 'no path'}."
+    )
+    if osc_wins:
+        out.append(
+            "Where the claim could still hold: the varying gain does lower oscillation like "
+            f"for like on the {', '.join(osc_wins)} of the Eq. 16 arm"
+            + ("; the three times more damped n c arm "
+               + (f"only on the {', '.join(alt_wins)}" if alt_wins else "on no path")
+               + ", so it needs an arm light enough to ring under fixed gains."
+               if set(alt_wins) < set(osc_wins) else ".")
+        )
+    return out
 
 
 def task_space_run(gains: PIDGains | VGGains, kind: str, sigma_m: float, duration_s: float,
@@ -385,8 +590,8 @@ def _task_conclusions(task) -> list[str]:
                          if v[c].status != "completed"]  # fmt: skip
             clean = task.get((kind, which, 0.0))
             clean_red = _red(_ok_S(clean["pid"]), _ok_S(clean["vg"])) if clean else None
-            parts.append(f"{kind} {pct(_red(_ok_S(v['pid']), _ok_S(v['vg'])))} (noise-free "
-                         f"{pct(clean_red)})")  # fmt: skip
+            parts.append(f"{kind} {red(_red(_ok_S(v['pid']), _ok_S(v['vg'])))} (noise-free "
+                         f"{red(clean_red)})")  # fmt: skip
         out.append(f"Task-space servo on a tip sensor with {sigma * 1000:g} mm noise, {which}: "
                    "VG's mean-S reduction against PID on the true tip was "
                    + ", ".join(parts)
@@ -436,11 +641,11 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
                     sci(t["pid"].mean_S),
                     sci(t["vg"].mean_S),
                     f"{t['pid'].rms_error_m * 1000:.3f} / {t['vg'].rms_error_m * 1000:.3f}",
-                    pct(t["reduction"]),
-                    pct(PAPER_REDUCTION[k]),
+                    red(t["reduction"]),
+                    red(PAPER_REDUCTION[k]),
                     f"kp {t['vg'].kp.min:.4g}…{t['vg'].kp.max:.4g}, kd {t['vg'].kd.min:.3g}…"
                     f"{t['vg'].kd.max:.3g} (PID {_gains_text(paper_gains(k, 'pid').to_dict())})",
-                    f"{pct(t['matched_reduction'])} ({_gains_text(t['matched'].to_dict())})",
+                    f"{red(t['matched_reduction'])} ({_gains_text(t['matched'].to_dict())})",
                 ]
                 for k, t in table2.items()
             ],
@@ -450,6 +655,7 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
         "compared with (the kp, kd column). The last column runs VG with k1 = kp·mean|Λ|, "
         "k2 = kd/mean|Λ| from the same row's PID gains and the path's mean |Λ| under PID: "
         "VG then has PID's gains on average and differs only in how it varies them.\n",
+        _like_for_like_md(table2, extra["other_damping"]),
         "\n### (b) Each controller tuned for the path, equal budget\n\n"
         f"Cross-entropy search in log-gain space (`vgc_core.tuning.tune`), {cfg.budget} "
         f"simulated trials per controller per seed, population {cfg.population}, seeds "
@@ -496,9 +702,9 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
             vals = [r.mean_S for r in tuned[kind][c] if r.mean_S is not None]
             spread[c] = f"{sci(min(vals))} … {sci(max(vals))}" if vals else "n/a"
         sr = seed_reds[kind]
-        rng_text = f"{min(sr):.1f}% … {max(sr):.1f}%" if sr else "n/a"
-        summary.append([kind, spread["pid"], spread["vg"], pct(tuned_red[kind]), rng_text,
-                        pct(PAPER_REDUCTION[kind])])  # fmt: skip
+        rng_text = f"{red(min(sr))} … {red(max(sr))}" if sr else "n/a"
+        summary.append([kind, spread["pid"], spread["vg"], red(tuned_red[kind]), rng_text,
+                        red(PAPER_REDUCTION[kind])])  # fmt: skip
     md.append(
         "\nSpread over seeds and the reduction of the best VG against the best PID "
         "(and seed by seed):\n\n"
@@ -539,7 +745,7 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
                     on,
                     sci(row["pid"]),
                     sci(row["vg"]),
-                    pct(_red(row["pid"], row["vg"])),
+                    red(_red(row["pid"], row["vg"])),
                     num(ratio.get("pid"), 3),
                     num(ratio.get("vg"), 3),
                 ]
@@ -558,7 +764,7 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
     for (which, kind, sigma), v in noise.items():
         nrows.append([f"{kind}, {'paper gains' if which == 'table2' else 'tuned'}",
                       f"{sigma * 1000:g} mm", sci(v.get("pid")), sci(v.get("vg")),
-                      pct(_red(v.get("pid"), v.get("vg")))])  # fmt: skip
+                      red(_red(v.get("pid"), v.get("vg")))])  # fmt: skip
     md.append(md_table(["trial", "σ", "measured mean S PID", "measured mean S VG",
                         "VG vs PID"], nrows))  # fmt: skip
     md.append(
@@ -577,7 +783,7 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
         trows.append([f"{kind}, {which}", f"{sigma * 1000:g} mm",
                       f"{p_.status} / {g_.status}", sci(p_.mean_S), sci(g_.mean_S),
                       _mm(p_.rms_error_m) + " / " + _mm(g_.rms_error_m),
-                      pct(_red(_ok_S(p_), _ok_S(g_)))])  # fmt: skip
+                      red(_red(_ok_S(p_), _ok_S(g_)))])  # fmt: skip
     md.append(md_table(["trial (task-space servo)", "σ", "status PID / VG",
                         "mean S PID (m², true tip)", "mean S VG (m², true tip)",
                         "RMS error PID / VG (mm)", "VG vs PID"], trows))  # fmt: skip
@@ -603,7 +809,7 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
                 (SPAN_DECADES, narrow),
                 (WIDE_SPAN_DECADES, {c: res[c][0] for c in ("pid", "vg")}),
             ):
-                red = _red(rr["pid"].mean_S, rr["vg"].mean_S)
+                reduction = _red(rr["pid"].mean_S, rr["vg"].mean_S)
                 wrows.append(
                     [
                         kind,
@@ -612,7 +818,7 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
                         sci(rr["pid"].mean_S),
                         _edge_gains(rr["vg"]),
                         sci(rr["vg"].mean_S),
-                        pct(red),
+                        red(reduction),
                     ]
                 )
         md.append(
@@ -636,9 +842,8 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
         claims.append(claim(
             f"VG cuts mean S on the {kind}, paper's gains ({PAPER_WHERE[kind]})",
             f"{PAPER_REDUCTION[kind]}%" + (" ('up to')" if kind == "spiral" else ""),
-            pct(t["reduction"]),
-            "n/a" if t["reduction"] is None else
-            f"{t['reduction'] - PAPER_REDUCTION[kind]:+.1f} percentage points",
+            red(t["reduction"]),
+            points_apart(t["reduction"], PAPER_REDUCTION[kind]),
             f"mean S PID {sci(t['pid'].mean_S)}, VG {sci(t['vg'].mean_S)} m²"
             + ("; the paper's spiral is the real robot, ours is simulated and its size is "
                "our choice" if kind == "spiral" else "")))  # fmt: skip
@@ -649,11 +854,9 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
                 f"VG cuts mean S on the {kind}, each controller at its best (equal-budget tuning)",
                 f"{PAPER_REDUCTION[kind]}% (Table 2's gains 'achieve the best "
                 "control performance')",
-                pct(tuned_red[kind]),
-                "n/a"
-                if tuned_red[kind] is None
-                else f"{tuned_red[kind] - PAPER_REDUCTION[kind]:+.1f} percentage points",
-                f"per seed {min(sr):.1f}% … {max(sr):.1f}%" if sr else "no qualifying run",
+                red(tuned_red[kind]),
+                points_apart(tuned_red[kind], PAPER_REDUCTION[kind]),
+                f"per seed {red(min(sr))} … {red(max(sr))}" if sr else "no qualifying run",
             )
         )
     where = {"line": "Table 2", "circle": "Table 2", "spiral": "Sec. 5.2"}
@@ -716,9 +919,9 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
     conclusions.append(
         f"Measured through a tip sensor with {big * 1000:g} mm noise, the reductions with the "
         "paper's gains become "
-        + ", ".join(f"{k} {pct(noisy[k])}" for k in PATHS)
+        + ", ".join(f"{k} {red(noisy[k])}" for k in PATHS)
         + " (noise-free: "
-        + ", ".join(f"{k} {pct(table2[k]['reduction'])}" for k in PATHS)
+        + ", ".join(f"{k} {red(table2[k]['reduction'])}" for k in PATHS)
         + f"); the noise alone gives mean S {sci(floor[big])} m², "
         + (
             "more than any noise-free trial here, so such a sensor could not resolve the "
@@ -739,7 +942,7 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
         same = narrow is not None and wider is not None and (narrow >= 0) == (wider >= 0)
         conclusions.append(
             f"Re-tuned on the {kind} with ±{WIDE_SPAN_DECADES:g} decades (seed "
-            f"{cfg.seeds[0]}): {_verdict(wider, kind)} (±{SPAN_DECADES:g}: {pct(narrow)}); "
+            f"{cfg.seeds[0]}): {_verdict(wider, kind)} (±{SPAN_DECADES:g}: {red(narrow)}); "
             + ("the verdict is unchanged" if same else "the verdict CHANGES")
             + (f"; still at the edge: {'; '.join(edges)}" if edges else "")
             + "."
@@ -757,5 +960,13 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
             "task_space": {f"{k}/{w}/{sg:g}": {c: r.to_dict() for c, r in v.items()}
                            for (k, w, sg), v in extra["task"].items()},
             "wide_span_reduction": wide_verdict}  # fmt: skip
+    other = extra["other_damping"]
+    data["matched_osc_reduction"] = {k: table2[k]["matched_osc_reduction"] for k in PATHS}
+    data["kp_ratio"] = {k: table2[k]["kp_ratio"] for k in PATHS}
+    data["other_damping"] = {k: {key: other[k][key] for key in (
+        "reduction", "osc_reduction", "matched_reduction", "matched_osc_reduction",
+        "kp_ratio")} for k in PATHS}  # fmt: skip
     return Section(title="Line, circle and spiral tracking: PID vs VG", markdown="".join(md),
-                   claims=claims, figures=figures, conclusions=conclusions, data=data)  # fmt: skip
+                   claims=claims, figures=figures, conclusions=conclusions, data=data,
+                   verdicts=_tracking_verdicts(table2, other, tuned_red),
+                   findings=_tracking_findings(table2, other, tuned_red))  # fmt: skip

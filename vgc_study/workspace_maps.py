@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from vgc_core import (
+    GEOMETRY_PRESETS,
     Geometry,
     LinePath,
     plan_trial,
@@ -26,7 +27,7 @@ from vgc_core import (
     workspace_map,
 )
 
-from .contract import Section, claim, md_table, num, pct, percent_higher
+from .contract import Section, Verdict, claim, md_table, num, pct, percent_higher, verdict
 from .figures import pyplot, save
 
 __all__ = ["run", "PAPER", "sec33_values", "line_change"]
@@ -145,6 +146,83 @@ def _line_figure(s: np.ndarray, lam_plan: np.ndarray, lam_interp: np.ndarray,
     return save(fig, figures_dir, "line_lambda.png")
 
 
+def direction_sweep(geometry: Geometry) -> dict[str, float]:
+    """How fast |Lambda| along X changes with the bending direction near points 1 and 2:
+    theta = atan2(beta2, beta1) of each point, |Lambda|_X at 130 and 140 deg at point 1's
+    bend, and the change of direction a 4.34x ratio would need at that slope."""
+    p1, p2 = PAPER["point1"][0], PAPER["point2"][0]
+    bend = math.hypot(p1[1], p1[3])
+
+    def lam_at(deg: float) -> float:
+        t = math.radians(deg)
+        return velocity_sensitivity(geometry, (0.0, bend * math.cos(t), 0.0,
+                                               bend * math.sin(t)), "x").norm  # fmt: skip
+
+    at130, at140 = lam_at(130.0), lam_at(140.0)
+    per_degree = abs(math.log(at130 / at140)) / 10.0 if at130 > 0 and at140 > 0 else 0.0
+    return {
+        "theta1_deg": math.degrees(math.atan2(p1[3], p1[1])),
+        "theta2_deg": math.degrees(math.atan2(p2[3], p2[1])),
+        "at130": at130, "at140": at140,
+        "degrees_for_paper_ratio": (math.log(72.555 / 16.7055) / per_degree
+                                    if per_degree else math.inf),
+    }  # fmt: skip
+
+
+def _verdicts(v: dict[str, float], fit: dict[str, float], top: dict[str, float],
+              line: dict[str, float], sweep: dict[str, float]) -> list[Verdict]:  # fmt: skip
+    """The opening table's rows for experiment 1, decided from the measured values."""
+    scale = [v[k] / PAPER[k][1] for k in PAPER]
+    fit_scale = [fit[k] / PAPER[k][1] for k in PAPER]
+    in_range = min(fit_scale) > 0.5 and max(fit_scale) < 2.0
+    ratio12, ratio_xy = v["point2"] / v["point1"], v["pointA_y"] / v["pointA_x"]
+    apart = abs(sweep["theta2_deg"] - sweep["theta1_deg"])
+    rows = [
+        verdict(
+            "|Λ| magnitudes at the paper's points (16.7 to 190.8; Sec. 3.3)",
+            "16.7, 72.6, 71.5, 190.8",
+            ", ".join(num(v[k], 3) for k in PAPER),
+            "not testable on this model",
+            f"|Λ| scales with 1/rod radius, which the paper does not give: ours are "
+            f"{min(scale):.2f}-{max(scale):.2f}x the paper's; the geometry fitted to them "
+            f"(paper-fit, rod circle {1000 * GEOMETRY_PRESETS['paper-fit'].rod_radius_m:.1f} "
+            f"mm) gives {min(fit_scale):.2f}-{max(fit_scale):.2f}x"
+            + (" (docs/model.md)" if in_range else ", still out of range (docs/model.md)"),
+        ),
+        verdict(
+            "|Λ| depends on the moving direction: at point A, Y above X (3.3.3)",
+            f"{190.7764 / 71.5481:.2f}x", f"{ratio_xy:.2f}x",
+            "reproduced" if ratio_xy > 1.5 else ("partly" if ratio_xy > 1 else
+                                                 "not reproduced"),
+            "same direction, a smaller ratio" if ratio_xy > 1 else "the opposite direction",
+        ),
+        verdict(
+            "point 2's |Λ| is 4.34x point 1's (3.3.2)", "4.34x", f"{ratio12:.2f}x",
+            "not reproduced" if ratio12 < 2 else ("partly" if ratio12 < 3.5 else "reproduced"),
+            f"the points' bending directions are {apart:.1f} deg apart; |Λ|_X changes "
+            f"steeply with direction there ({num(sweep['at130'], 3)} at 130 deg, "
+            f"{num(sweep['at140'], 3)} at 140 deg), but a 4.34x change would need "
+            f"~{sweep['degrees_for_paper_ratio']:.0f} deg",
+        ),
+        verdict(
+            "top centre: |Λ| along X/Y ≥ 120, along Z ≤ 40 (3.2)", "≥ 120 / ≤ 40",
+            f"{num(min(top['x'], top['y']), 4)} / {num(top['z'], 3)}",
+            "partly" if top["z"] <= PAPER_TOP_Z_MAX and min(top["x"], top["y"]) > top["z"]
+            else "not reproduced",
+            "the ordering holds (Z exactly singular); the magnitude is below 120 (1/rod radius)",
+        ),
+        verdict(
+            "|Λ| changes by 85.7 % along the straight line, rising then falling (4.2.1)",
+            f"{PAPER_LINE_CHANGE} %", pct(line["range_percent"]),
+            "reproduced" if abs(line["range_percent"] - PAPER_LINE_CHANGE) < 10
+            and line["peak_inside"] else "partly",
+            "read as (max−min)/max along our planned line"
+            + ("; rises then falls" if line["peak_inside"] else "; does not rise then fall"),
+        ),
+    ]  # fmt: skip
+    return rows
+
+
 def run(quick: bool, figures_dir: Path) -> Section:
     """Maps, the singular straight arm, and the paper's |Lambda| numbers beside ours."""
     g = Geometry()
@@ -158,6 +236,8 @@ def run(quick: bool, figures_dir: Path) -> Section:
     figures.append(_line_figure(s, lam_plan, lam_interp, figures_dir))
     line, interp = line_change(lam_plan), line_change(lam_interp)
     approach = _approach(g)
+    sweep = direction_sweep(g)
+    fit = sec33_values(GEOMETRY_PRESETS["paper-fit"])
     h12 = percent_higher(v["point1"], v["point2"])
     hxy = percent_higher(v["pointA_x"], v["pointA_y"])
 
@@ -225,8 +305,10 @@ def run(quick: bool, figures_dir: Path) -> Section:
               "our magnitudes scale with 1/rod radius; the paper gives no rod radius"),
         claim("|Λ| along X at point 2 [0, −π/64, 0, π/64] (3.3.2)", "72.5550",
               num(v["point2"]), f"ours ÷ paper = {v['point2'] / 72.555:.3f}",
-              "points 1 and 2 differ by 0.0033 rad in β2 only; a smooth model cannot "
-              "jump 4x between them (docs/model.md)"),
+              "points 1 and 2 differ by 0.0033 rad in β2 only (bending directions "
+              f"{sweep['theta1_deg']:.1f} and {sweep['theta2_deg']:.1f} deg); this model's "
+              f"|Λ|_X falls steeply with direction there ({num(sweep['at130'], 3)} at 130 deg, "
+              f"{num(sweep['at140'], 3)} at 140 deg) but not 4x in 1.8 deg"),
         claim("|Λ2| higher than |Λ1| (3.3.2)", f"{PAPER_HIGHER_12}% (4.34x)",
               f"{h12:.1f}% ({v['point2'] / v['point1']:.2f}x)",
               f"{h12 - PAPER_HIGHER_12:+.1f} percentage points",
@@ -285,7 +367,16 @@ def run(quick: bool, figures_dir: Path) -> Section:
         "line": line,
         "line_interpolated": interp,
         "approach": approach,
+        "direction_sweep": sweep,
+        "sec33_paper_fit": fit,
     }
+    findings = [
+        f"The |Λ| of this model is {min(v[k] / PAPER[k][1] for k in PAPER):.2f}-"
+        f"{max(v[k] / PAPER[k][1] for k in PAPER):.2f}x the paper's at its quoted points "
+        "(the rod radius, which the paper does not give, sets the scale); its direction "
+        f"effect holds (point A: Y {v['pointA_y'] / v['pointA_x']:.2f}x X, paper 2.67x)."
+    ]
     return Section(title="|Λ| workspace maps and the paper's |Λ| numbers",
                    markdown=md, claims=claims, figures=figures, conclusions=conclusions,
-                   data=data)  # fmt: skip
+                   data=data, verdicts=_verdicts(v, fit, top, line, sweep),
+                   findings=findings)  # fmt: skip

@@ -11,6 +11,8 @@ import pytest
 
 import vgc_study
 from vgc_cli.main import build_parser
+from vgc_core.reduction import reduction_text
+from vgc_study.contract import VERDICTS
 from vgc_study.report import reproduce, run_experiment
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -45,7 +47,7 @@ def test_every_figure_in_the_report_is_a_valid_png(quick):
 
 def test_the_claims_table_has_the_paper_s_value_and_ours_in_every_row(quick):
     result, text = quick
-    table = text.split("## Claims")[1].split("\n## ")[0]
+    table = text.split("## Every claim in detail")[1].split("\n## ")[0]
     rows = [r for r in table.splitlines() if r.startswith("| ") and not r.startswith("| exp.")]
     claims = [c for s in result.sections.values() for c in s["claims"]]
     assert len(rows) == len(claims) >= 15
@@ -60,11 +62,36 @@ def test_the_report_s_numbers_are_the_returned_ones(quick):
     result, text = quick
     tracking = result.sections["tracking"]["data"]
     for kind, red in tracking["table2_reduction"].items():
-        assert f"| {kind} |" in text and f"{red:.1f}%" in text
+        assert f"| {kind} |" in text and reduction_text(red) in text
     for k, v in result.sections["workspace_maps"]["data"]["sec33"].items():
         assert f"{v:.4g}" in text, k
     for sentence in (s for sec in result.sections.values() for s in sec.get("conclusions", [])):
         assert sentence in text
+
+
+def test_the_report_opens_with_its_verdict_and_what_it_found(quick):
+    """Issue 13: a reader meets the verdict before 36 rows of detail, and the choices
+    that are ours are named as ours."""
+    result, text = quick
+    head = text.split("## Every claim in detail")[0]
+    assert head.index("## Verdict") < head.index("## What the study found") < head.index(
+        "## Choices that are ours"
+    )
+    verdicts = [v for s in result.sections.values() for v in s.get("verdicts", [])]
+    assert len(verdicts) >= 8 and {v["verdict"] for v in verdicts} <= set(VERDICTS)
+    table = head.split("## Verdict")[1].split("\n## ")[0]
+    rows = [r for r in table.splitlines() if r.startswith("| ") and not r.startswith("| claim")]
+    assert len(rows) == len(verdicts)
+    for row, v in zip(rows, verdicts, strict=True):
+        assert f"**{v['verdict']}**" in row and v["ours"].replace("|", "\\|") in row
+    for sentence in (f for s in result.sections.values() for f in s.get("findings", [])):
+        assert sentence in head
+    # the headline claim of the paper is judged with its stiffness and lag caveats
+    main = next(v for v in verdicts if v["claim"].startswith("VG lowers mean S"))
+    kp = result.sections["tracking"]["data"]["kp_ratio"]
+    if max(kp.values()) > 1.25:
+        assert main["verdict"] != "reproduced" and "stiffness" in main["reason"]
+    assert "10 ms" in head.split("## Choices that are ours")[1] and "ours" in head
 
 
 def test_the_registry_takes_one_more_line(monkeypatch, tmp_path):

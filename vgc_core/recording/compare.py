@@ -275,6 +275,7 @@ def _plottable(series: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 def _draw(comparison: Comparison, out_path: Path, title: str | None) -> Path:
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     a, b = _plottable(comparison.series["a"]), _plottable(comparison.series["b"])
     label_a = f"A: {comparison.a.controller.upper()} ({comparison.a.name})"
@@ -290,17 +291,22 @@ def _draw(comparison: Comparison, out_path: Path, title: str | None) -> Path:
     spans = np.ptp(desired, axis=0)
     i, j = (0, 1) if spans[2] < min(spans[0], spans[1]) else (0, 2)
     names = "XYZ"
-    ax_path.plot(desired[:, i] * 1000, desired[:, j] * 1000, "k--", lw=1.2, label="desired")
+    # The desired path coloured by |Lambda| along it, as in the paper's Fig. 8(a).
+    lam = a["lambda_norm"]
+    ax_path.plot(desired[:, i] * 1000, desired[:, j] * 1000, "k--", lw=0.8, label="desired")
+    dots = ax_path.scatter(desired[::10, i] * 1000, desired[::10, j] * 1000, c=lam[::10],
+                           cmap="viridis", s=6, zorder=3, label="desired, coloured by |Λ|")  # fmt: skip
+    fig.colorbar(dots, ax=ax_path, label="|Λ| along the desired path", shrink=0.8)
     ax_path.plot(a["x_actual"][:, i] * 1000, a["x_actual"][:, j] * 1000, lw=1.0, label=label_a)
     ax_path.plot(b["x_actual"][:, i] * 1000, b["x_actual"][:, j] * 1000, lw=1.0, label=label_b)
     ax_path.set_xlabel(f"{names[i]} (mm)")
     ax_path.set_ylabel(f"{names[j]} (mm)")
-    ax_path.set_aspect("equal", adjustable="datalim")
-    red = comparison.mean_S_reduction_percent
-    title = "(a) tip paths"
-    if red is not None:
-        title += f" — mean S: B is {abs(red):.1f}% {'below' if red >= 0 else 'above'} A"
-    ax_path.set_title(title)
+    flat = spans[j] < 0.1 * spans[i]
+    if not flat:
+        ax_path.set_aspect("equal", adjustable="datalim")
+    title = "(a) tip paths" + (" (axes not to scale: the path is nearly straight)" if flat
+                               else "")  # fmt: skip
+    ax_path.set_title(title + "\n" + comparison.headline().sentence, fontsize=10)
     ax_path.legend(fontsize=8, loc="best")
     ax_err = fig.add_subplot(left[1, 0])
     ax_err.plot(a["x"], a["error"] * 1000, lw=0.9, label="A")
@@ -317,6 +323,9 @@ def _draw(comparison: Comparison, out_path: Path, title: str | None) -> Path:
     ax_s.semilogy(b["x_S"], b["S_osc"], lw=0.7, ls="--", color=line_b.get_color(),
                   label="B: S_osc")  # fmt: skip
     ax_s.set_ylabel("S, S_osc (m²)")
+    # Plain tick labels: mathtext is off (file names and labels come from the files).
+    ax_s.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:.0e}"))
+    ax_s.yaxis.set_minor_formatter(FuncFormatter(lambda _v, _pos: ""))
     ax_s.set_title("(b) fluctuation index S(k), oscillation index S_osc(k) (dashed)")
     ax_s.legend(fontsize=8)
     ax_l = fig.add_subplot(grid[1, 1], sharex=ax_s)
