@@ -295,8 +295,9 @@ def run(quick: bool, figures_dir: Path, *, seed: int = 0) -> Section:
                             runs[("matched", kind, "vg")].result),
 "reduction": reduction, **{c: runs[("table2", kind, c)].result for c in
                                               ("pid", "vg")}}  # fmt: skip
-    other_damping = {kind: damping_reading(kind, cfg.durations_s[kind], "platform")
-                     for kind in PATHS}  # (a) again on the n c reading of the dampers
+    other_damping = {
+        kind: damping_reading(kind, cfg.durations_s[kind], "platform") for kind in PATHS
+    }  # (a) again on the n c reading of the dampers
     tuned: dict[str, dict[str, list[TuneResult]]] = {}
     best: dict[str, dict[str, TuneResult | None]] = {}
     tuned_red: dict[str, float | None] = {}
@@ -499,10 +500,13 @@ def _tracking_findings(table2: dict[str, dict], other: dict[str, dict],
         out.append(
             "Where the claim could still hold: the varying gain does lower oscillation like "
             f"for like on the {', '.join(osc_wins)} of the Eq. 16 arm"
-            + ("; the three times more damped n c arm "
-               + (f"only on the {', '.join(alt_wins)}" if alt_wins else "on no path")
-               + ", so it needs an arm light enough to ring under fixed gains."
-               if set(alt_wins) < set(osc_wins) else ".")
+            + (
+                "; the three times more damped n c arm "
+                + (f"only on the {', '.join(alt_wins)}" if alt_wins else "on no path")
+                + ", so it needs an arm light enough to ring under fixed gains."
+                if set(alt_wins) < set(osc_wins)
+                else "."
+            )
         )
     return out
 

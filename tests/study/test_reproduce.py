@@ -74,8 +74,10 @@ def test_the_report_opens_with_its_verdict_and_what_it_found(quick):
     that are ours are named as ours."""
     result, text = quick
     head = text.split("## Every claim in detail")[0]
-    assert head.index("## Verdict") < head.index("## What the study found") < head.index(
-        "## Choices that are ours"
+    assert (
+        head.index("## Verdict")
+        < head.index("## What the study found")
+        < head.index("## Choices that are ours")
     )
     verdicts = [v for s in result.sections.values() for v in s.get("verdicts", [])]
     assert len(verdicts) >= 8 and {v["verdict"] for v in verdicts} <= set(VERDICTS)
