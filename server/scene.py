@@ -65,16 +65,18 @@ def _disk_mesh(radius: float, height: float, sides: int = 24) -> tuple[np.ndarra
     return verts.astype(np.float32), np.array(faces, dtype=np.uint32)
 
 
+def _m2(value: float) -> str:
+    return "–" if math.isnan(value) else f"{value:.3g} m²"
+
+
 def _values_text(latest: dict[str, object] | None) -> str:
     """The live numbers as a small markdown table."""
+    head = "| t | \\|Λ\\| | kp (V/m) | kd (V s/m) | S | S_osc |\n|---|---|---|---|---|---|\n"
     if latest is None:
-        return "| t | \\|Λ\\| | kp | kd | S |\n|---|---|---|---|---|\n| – | – | – | – | – |"
-    s = latest["S"]
-    s_text = "–" if math.isnan(s) else f"{s:.3g} m²"
-    return (
-        "| t | \\|Λ\\| | kp (V/m) | kd (V s/m) | S |\n|---|---|---|---|---|\n"
+        return head + "| – | – | – | – | – | – |"
+    return head + (
         f"| {latest['t']:.2f} s | {latest['lam']:.3f} | {latest['kp']:.1f} | {latest['kd']:.4f} "
-        f"| {s_text} |"
+        f"| {_m2(latest['S'])} | {_m2(latest['S_osc'])} |"
     )
 
 
@@ -260,7 +262,7 @@ class ArmScene:
             self._latest = {
                 "t": float(block.t[i]), "target": block.x_desired[i].copy(),
                 "lam": float(block.lambda_norm[i]), "kp": float(block.kp[i]),
-                "kd": float(block.kd[i]), "S": s,
+                "kd": float(block.kd[i]), "S": s, "S_osc": float(block.S_osc[i]),
             }  # fmt: skip
             self._trail.extend(tips)
             self._trail_dirty = True

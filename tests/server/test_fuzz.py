@@ -39,7 +39,7 @@ from tests.server.conftest import Server, start_server, stop_server, wait_status
 DONE = ("completed", "stopped", "aborted")
 # No example database, and hypothesis's caches outside the repository (not .hypothesis/).
 set_hypothesis_home_dir(Path(tempfile.gettempdir()) / "vgc-lab-hypothesis")
-FUZZ = settings(max_examples=150, deadline=None, database=None,
+FUZZ = settings(max_examples=150, deadline=None, database=None, print_blob=True,
                 suppress_health_check=list(HealthCheck))  # fmt: skip
 
 
