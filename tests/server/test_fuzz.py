@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import tempfile
 import time
 from collections.abc import Iterator
@@ -39,7 +40,10 @@ from tests.server.conftest import Server, start_server, stop_server, wait_status
 DONE = ("completed", "stopped", "aborted")
 # No example database, and hypothesis's caches outside the repository (not .hypothesis/).
 set_hypothesis_home_dir(Path(tempfile.gettempdir()) / "vgc-lab-hypothesis")
+# Derandomised, so CI sees the same 150 examples each run (issue 18); VGC_FUZZ_RANDOM=1
+# explores new ones, and a failure prints the blob that reproduces it.
 FUZZ = settings(max_examples=150, deadline=None, database=None, print_blob=True,
+                derandomize=os.environ.get("VGC_FUZZ_RANDOM") != "1",
                 suppress_health_check=list(HealthCheck))  # fmt: skip
 
 

@@ -344,9 +344,13 @@ def test_the_table_sorts_filters_and_deletes_only_after_confirmation(browser_pag
     page = browser_page
     page.click("#tab-recordings")
     page.wait_for_selector("#rec-table tbody tr")
-    assert page.locator("#rec-table tbody tr").count() == 3
+    # The earlier tests recorded: PID, VG matched to it, VG at the paper's gains, its
+    # control PID, and the VG trial the emergency stop ended.
+    listed = api(lab).get("/api/recordings").json()
+    assert page.locator("#rec-table tbody tr").count() == len(listed) == 5
     page.select_option("#rec-controller", "vg")
-    assert page.locator("#rec-table tbody tr").count() == 2
+    vg = [r for r in listed if r["controller"] == "vg"]
+    assert page.locator("#rec-table tbody tr").count() == len(vg) == 3
     page.select_option("#rec-controller", "")
     page.click('#rec-table th[data-key="duration_s"]')
     durations = page.locator("#rec-table tbody td:nth-child(4)").all_inner_texts()
