@@ -19,7 +19,7 @@ from vgc_core import (
     velocity_sensitivity,
     vg_gains,
 )
-from vgc_core.controllers import LAMBDA_MAX, LAMBDA_MIN, ServoState, _control_law
+from vgc_core.controllers import C_LMAX, LAMBDA_MAX, LAMBDA_MIN, ServoState, _control_law
 
 PSI = np.array([0.05, -0.12, 0.1, 0.2])
 DT = 1e-3
@@ -129,3 +129,46 @@ def test_bad_controller_parameters_are_refused(make, field):
     with pytest.raises(InvalidParameter) as err:
         make()
     assert err.value.name == field
+
+
+def test_a_wound_up_integral_unwinds_while_the_output_is_still_saturated(geometry):
+    """Anti-windup's other side (issue 18): with the integral wound up positive and the
+    error now negative, the output stays at +limit but the integral must integrate the
+    (negative) error, else it would hold the rods against the limit for ever."""
+    ctl = Controller(PIDGains(kp=1e3, ki=1e4, kd=0.0), ServoSettings(voltage_limit_v=5.0))
+    state = ServoState()
+    state.integral[:] = 20.0
+    rods = rod_lengths(geometry, PSI)
+    err = -1e-4  # kp e = -0.1 V: raw = 19.9 V, still saturated positive
+    before = state.integral.copy()
+    for k in range(1, 11):
+        u, _, _ = _step(ctl, state, rods, rods + err)
+        np.testing.assert_allclose(u, 5.0)
+        np.testing.assert_allclose(state.integral, before + k * 1e4 * err * DT, rtol=1e-12)
+    # and far enough the other way, it ends up unsaturated and tracking
+    state.integral[:] = 0.0
+    u, _, _ = _step(ctl, state, rods, rods + err)
+    np.testing.assert_allclose(u, 1e3 * err, rtol=1e-12)
+
+
+def test_the_compiled_law_clamps_lambda_at_its_upper_bound(geometry):
+    """The |Lambda| clamp's upper end through the compiled kernel the loop runs (the
+    Python helper vg_gains is tested above): with the bound set below this pose's
+    |Lambda|, kp = k1 / bound and kd = k2 bound, and the true |Lambda| is still
+    reported."""
+    ctl = Controller(VGGains(k1=1000.0, ki=0.0, k2=0.5))
+    packed = ctl.packed().copy()
+    true = velocity_sensitivity(geometry, PSI, (1, 0, 0)).norm
+    bound = true / 2
+    packed[C_LMAX] = bound
+    u, lam = np.zeros(6), np.zeros(3)
+    state = ServoState()
+    rods = rod_lengths(geometry, PSI)
+    norm, kp, kd = _control_law(
+        packed, DT, rods, tip_position(geometry, PSI), rod_jacobian(geometry, PSI),
+        tip_jacobian(geometry, PSI), rods, tip_position(geometry, PSI), np.array([1.0, 0, 0]),
+        state.integral, state.prev_error, state.flags, u, lam, np.zeros(16),
+    )  # fmt: skip
+    assert norm == pytest.approx(true, rel=1e-12)
+    assert kp == pytest.approx(1000.0 / bound) and kd == pytest.approx(0.5 * bound)
+    assert ctl.packed()[C_LMAX] == LAMBDA_MAX  # the real bound, which the edit above replaced
