@@ -36,7 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fault", action="append", default=[], metavar="KIND=VALUE",
                    help=f"inject a fault (repeatable): {FAULT_HELP}")  # fmt: skip
     add_plant_options(p)
-    p.set_defaults(handler=execute)
+    # The emulated board's arm keeps the n c damping reading (vgc_core.backends.rig.
+    # RIG_DYNAMICS says why); --arm-damping-per coordinate runs Eq. 16's.
+    p.set_defaults(handler=execute, arm_damping_per="platform")
 
 
 def execute(args: argparse.Namespace) -> int:

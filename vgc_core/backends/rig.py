@@ -32,6 +32,7 @@ from typing import TextIO
 import numpy as np
 
 from .. import serial_protocol as sp
+from ..dynamics import ArmDynamics
 from ..geometry import Geometry
 from ..kinematics import rod_lengths, tip_position
 from .simulator import Simulator
@@ -41,6 +42,16 @@ __all__ = ["VirtualRig", "RigFaults", "parse_fault"]
 PLANT_STEP_S = 1e-3
 VOLTAGE_LIMIT_MAX_V = 1000.0
 """Largest voltage limit a rig takes (the servos' own upper bound)."""
+
+RIG_DYNAMICS = ArmDynamics(damping_per="platform")
+"""The emulated board's arm: Table 1's dampers read as one per platform (n c), the
+model's reading before Eq. 16's became the simulator's default. The serial loop adds
+what the simulator's does not (the board's sample latency, encoder counts, the rod
+speed limit); with Eq. 16's three times lighter damping the paper's PID through that
+loop runs at the edge of stability (a clean CI run aborted the rig's circle at 230 mm
+and tripped the 0.5 m/s rod-speed limit once in two runs), and the rig is there to
+exercise the serial path, not the model's damping reading. `vgc rig
+--arm-damping-per coordinate` runs the lighter arm."""
 
 
 @dataclass
@@ -138,7 +149,7 @@ class VirtualRig:
                 or not 0 < voltage_limit_v <= VOLTAGE_LIMIT_MAX_V):  # fmt: skip
             raise ValueError(f"voltage_limit_v = {voltage_limit_v!r} is not allowed: a limit above "
                              f"0 and at most {VOLTAGE_LIMIT_MAX_V:g} V")  # fmt: skip
-        self.sim = simulator or Simulator()
+        self.sim = simulator or Simulator(dynamics=RIG_DYNAMICS)
         self.geometry: Geometry = self.sim.geometry
         self.counts_per_m = int(counts_per_m)
         self.tracker_hz = float(tracker_hz)
