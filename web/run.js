@@ -246,9 +246,13 @@ export class RunView {
     try {
       const trial = await api("POST", "/api/trials", body);
       this.lastBody = body;
-      this.ui.trial = trial;
-      for (const plot of Object.values(this.live)) plot.clear();
-      this.onStatus(trial);
+      // The telemetry socket may already have told more about this trial (a short one
+      // can end before this answer arrives): never replace its news with this older one.
+      if (!this.ui.trial || this.ui.trial.id !== trial.id) {
+        this.ui.trial = trial;
+        for (const plot of Object.values(this.live)) plot.clear();
+      }
+      this.onStatus(this.ui.trial);
       return trial;
     } catch (err) {
       this.ui.fail(err);
