@@ -223,7 +223,6 @@ def like_for_like(pid, vg, matched) -> dict[str, object]:
     def share(r) -> float | None:
         return 1.0 - r.mean_S_osc / r.mean_S if r.mean_S and r.mean_S_osc is not None else None
 
-    ok = [r for r in (pid, vg, matched) if r.status == "completed"]
     return {
         "osc_reduction": _red(pid.mean_S_osc, vg.mean_S_osc),
         "matched_osc_reduction": _red(pid.mean_S_osc, matched.mean_S_osc),
@@ -231,7 +230,6 @@ def like_for_like(pid, vg, matched) -> dict[str, object]:
         "kp_ratio": vg.kp.mean / pid.kp.mean if vg.kp and pid.kp else None,
         "kd_ratio": vg.kd.mean / pid.kd.mean if vg.kd and pid.kd else None,
         "lag_share": {c: share(r) for c, r in (("pid", pid), ("vg", vg))},
-        "all_completed": len(ok) == 3,
     }
 
 
