@@ -151,6 +151,7 @@ def main() -> int:
     worst = 0.0
     with tempfile.TemporaryDirectory() as tmp:
         server = start_server(Path(tmp))
+        failed = True
         try:
             for kind in kinds:
                 zeroed, answered, last = measure(server, kind, args.stops)
@@ -162,7 +163,10 @@ def main() -> int:
                 for name, values in (("zeroed", zeroed), ("answer", answered),
                                      ("last sample", last)):  # fmt: skip
                     print(_row(name, values), flush=True)
+            failed = False
         finally:
+            if failed:  # a lost stop is the one result this bench exists to find: say why
+                print(f"the server's last output:\n{server.log_tail(80)}", flush=True)
             stop_server(server)
     verdict = "met" if worst <= TARGET_MS else "NOT met"
     print(f"worst p99 {worst:.1f} ms: target {verdict}")

@@ -35,6 +35,8 @@ PLOT_WINDOW = 300
 TRAIL_POINTS = 4000
 """Tip-trail capacity (at 100 Hz: 40 s of trail; older points are dropped)."""
 PATH_POINTS = 2000
+MAX_TICK_S = 0.25
+"""The longest step of the replay clock between two frames, s (see render)."""
 
 _BACKBONE = (225, 225, 235)
 _ROD1 = (245, 140, 25)
@@ -107,6 +109,7 @@ class ArmScene:
         self.server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
         self.server.gui.configure_theme(show_share_button=False, control_width="small")
         self.frames_rendered = 0
+        self._rendered_at = 0.0
         self._lock = threading.Lock()
         self._latest: dict[str, object] | None = None
         self._config = np.zeros(4)
@@ -283,9 +286,15 @@ class ArmScene:
     def render(self) -> None:
         """Draw one frame (one atomic batch of updates): the replay if one is on
         screen, else the newest state of the live robot."""
+        now = time.perf_counter()
+        # The replay's clock follows the wall, not the frame count: a busy machine that
+        # renders fewer frames still plays at the speed asked (one long stall excepted:
+        # it advances at most MAX_TICK_S, so the replay never jumps past what was seen).
+        elapsed = min(now - self._rendered_at, MAX_TICK_S) if self._rendered_at else 0.0
+        self._rendered_at = now
         replay = self.replay
         if replay is not None:
-            replay.tick(1.0 / self.fps)
+            replay.tick(elapsed)
             if replay.version != self._replay_drawn:
                 self._replay_drawn = replay.version
                 self._render_replay(replay)

@@ -90,6 +90,22 @@ def wait_status(client: httpx.Client, trial_id: str, done=("completed", "stopped
     raise AssertionError(f"trial {trial_id} did not reach {done} in {timeout} s")
 
 
+def wait_trial_time(client: httpx.Client, trial_id: str, seconds: float,
+                    timeout: float = 60.0) -> dict:  # fmt: skip
+    """Wait until the running trial has done ``seconds`` of its steps (its own clock,
+    not the wall's: a busy machine slows the wall, never the count), and return it."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        trial = client.get(f"/api/trials/{trial_id}").json()
+        duration = trial["spec"]["duration_s"]
+        if trial["status"] != "planning" and trial["progress"] * duration >= seconds:
+            return trial
+        if trial["status"] in ("completed", "stopped", "aborted"):
+            raise AssertionError(f"trial {trial_id} ended ({trial['status']}) before {seconds} s")
+        time.sleep(0.02)
+    raise AssertionError(f"trial {trial_id} did not reach {seconds} s of its steps in {timeout} s")
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _compiled_before_any_server(compiled_kernels) -> None:
     """Every test here starts a `vgc serve`, whose robot process must be healthy within

@@ -5,9 +5,8 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 
-from tests.server.conftest import start_server, stop_server, wait_status
+from tests.server.conftest import start_server, stop_server, wait_status, wait_trial_time
 from vgc_core.recording import Recording
 
 
@@ -62,7 +61,7 @@ def test_a_second_trial_is_refused_with_the_running_one_named(server):
 def test_emergency_stop_mid_trial_aborts_and_keeps_the_recording(server):
     with server.client() as c:
         trial = c.post("/api/trials", json={"path": {"kind": "spiral"}, "duration_s": 10}).json()
-        time.sleep(0.5)
+        wait_trial_time(c, trial["id"], 0.5)
         r = c.post("/api/estop")
         assert r.status_code == 200 and r.json()["trial"]["id"] == trial["id"]
         assert r.json()["outputs_zeroed"] is True

@@ -22,7 +22,7 @@ import pytest
 
 from vgc_core.recording import Recording
 
-from .conftest import start_server, stop_server, wait_status
+from .conftest import start_server, stop_server, wait_status, wait_trial_time
 from .loads import LOAD_KINDS, applied, estop_raw
 
 BOUND_S = 1.0
@@ -154,7 +154,7 @@ def test_sigterm_stops_the_robot_before_waiting_for_connections(tmp_path):
     s = start_server(tmp_path)
     with s.client() as c:
         trial = c.post("/api/trials", json={"path": {"kind": "circle"}, "duration_s": 30}).json()
-    time.sleep(1.0)
+        wait_trial_time(c, trial["id"], 1.0)
     # A request in flight that never completes (a slow upload).
     hold = socket.create_connection(("127.0.0.1", s.port))
     hold.sendall(f"POST /api/plan HTTP/1.1\r\nHost: 127.0.0.1:{s.port}\r\nContent-Type: "

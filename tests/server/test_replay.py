@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from tests.server.conftest import start_server, stop_server, wait_status
+from tests.waiting import wait_until
 
 
 @pytest.fixture(scope="module")
@@ -25,8 +26,18 @@ def lab(tmp_path_factory):
 
 
 def scene_after_frame(c) -> dict:
-    time.sleep(0.2)  # a few render frames at 30 fps
-    return c.get("/api/scene").json()
+    """The scene once two frames have been drawn after the caller's change (one may
+    have been under way when it was made)."""
+    first = c.get("/api/scene").json()["frames_rendered"]
+    return wait_until(lambda: (s := c.get("/api/scene").json())["frames_rendered"] >= first + 2
+                      and s, 10, "two scene frames")  # fmt: skip
+
+
+def _replay_t(c) -> tuple[float, float, float]:
+    """The replay clock, with the wall clock just before and just after reading it."""
+    before = time.monotonic()
+    t = c.get("/api/replay").json()["t"]
+    return before, t, time.monotonic()
 
 
 def test_one_recording_replays_at_the_time_asked_with_its_numbers(lab):
@@ -54,12 +65,17 @@ def test_play_at_a_speed_moves_the_clock_and_stops_at_the_end(lab):
     with lab.client() as c:
         c.post("/api/replay", json={"recordings": [lab.names[0]]})
         c.patch("/api/replay", json={"speed": 2.0, "playing": True})
-        time.sleep(0.5)
-        t = c.get("/api/replay").json()["t"]
-        assert 0.6 <= t <= 1.6  # 2x of 0.5 s, give or take the machine
-        time.sleep(1.5)
-        done = c.get("/api/replay").json()
-        assert done["t"] == pytest.approx(2.0) and not done["playing"]
+        a0, t1, a1 = _replay_t(c)
+        wait_until(lambda: c.get("/api/replay").json()["t"] >= t1 + 0.6, 10, "0.6 s of replay")
+        b0, t2, b1 = _replay_t(c)
+        # Twice the wall clock between the two readings, whatever the machine's load:
+        # the wall time between them lies within [b0 - a1, b1 - a0]; a frame's step
+        # (1/30 s of wall) of slack on each side.
+        frame = 2.0 / 30
+        assert 2.0 * (b0 - a1) - frame <= t2 - t1 <= 2.0 * (b1 - a0) + frame
+        done = wait_until(lambda: not (r := c.get("/api/replay").json())["playing"] and r,
+                          10, "the replay's end")  # fmt: skip
+        assert done["t"] == pytest.approx(2.0)
         again = c.patch("/api/replay", json={"playing": True}).json()
         assert again["playing"] and again["t"] < 0.5  # play at the end starts over
 

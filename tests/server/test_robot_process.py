@@ -15,7 +15,7 @@ from vgc_core import InvalidParameter, UnreachablePath
 from vgc_core.errors import RecordingWriteError
 from vgc_core.recording import Recording
 
-from .conftest import wait_status
+from .conftest import wait_status, wait_trial_time
 
 
 def _wait_gone(pid: int, timeout: float) -> bool:
@@ -60,7 +60,7 @@ def test_a_crashed_robot_process_aborts_the_trial_keeps_the_file_and_restarts(se
     with server.client() as c:
         first = c.get("/api/robot").json()["robot_process"]["pid"]
         trial = c.post("/api/trials", json={"path": {"kind": "circle"}, "duration_s": 20}).json()
-        time.sleep(1.0)
+        wait_trial_time(c, trial["id"], 1.0)
         os.kill(first, signal.SIGKILL)
         done = wait_status(c, trial["id"], timeout=30)
         assert done["status"] == "aborted"
@@ -81,7 +81,7 @@ def test_a_terminated_robot_process_finishes_the_recording(server):
     with server.client() as c:
         pid = c.get("/api/robot").json()["robot_process"]["pid"]
         trial = c.post("/api/trials", json={"path": {"kind": "line"}, "duration_s": 20}).json()
-        time.sleep(0.8)
+        wait_trial_time(c, trial["id"], 0.8)
         os.kill(pid, signal.SIGTERM)
         done = wait_status(c, trial["id"], timeout=30)
     assert done["status"] == "aborted"
@@ -94,7 +94,7 @@ def test_when_the_server_dies_the_robot_process_stops_and_closes_the_recording(s
     with server.client() as c:
         pid = c.get("/api/robot").json()["robot_process"]["pid"]
         trial = c.post("/api/trials", json={"path": {"kind": "spiral"}, "duration_s": 30}).json()
-        time.sleep(0.8)
+        wait_trial_time(c, trial["id"], 0.8)
     server.proc.kill()  # SIGKILL: no shutdown of any kind in the web process
     server.proc.wait(10)
     assert _wait_gone(pid, 15), "the robot process outlived the server"
