@@ -1,4 +1,6 @@
-"""A real `vgc serve` on a random loopback port, a fresh one (and folder) per test."""
+"""A real `vgc serve` on a random loopback port: a fresh one (and folder) per test
+(``server``), or one per module for modules whose tests leave it idle
+(``module_server``)."""
 
 from __future__ import annotations
 
@@ -77,6 +79,31 @@ def server(tmp_path) -> Iterator[Server]:
     s = start_server(tmp_path)
     yield s
     stop_server(s)
+
+
+@pytest.fixture(scope="module")
+def module_server(tmp_path_factory) -> Iterator[Server]:
+    """One `vgc serve` shared by a module's tests (a server costs 3-5 s to start on
+    this machine). A module opts in by overriding ``server``::
+
+        @pytest.fixture
+        def server(module_server):
+            yield module_server
+            settle(module_server)
+    """
+    s = start_server(tmp_path_factory.mktemp("shared"))
+    yield s
+    stop_server(s)
+
+
+def settle(server: Server) -> None:
+    """Leave a shared server as the next test expects it: no trial running. A test that
+    left one running is stopped here, so one failure cannot cascade into the next."""
+    with server.client() as c:
+        current = c.get("/api/robot").json()["trial_id"]
+        if current is not None:
+            c.post(f"/api/trials/{current}/stop")
+            wait_status(c, current)
 
 
 def wait_status(client: httpx.Client, trial_id: str, done=("completed", "stopped", "aborted"),

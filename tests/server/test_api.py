@@ -6,8 +6,17 @@ import json
 import subprocess
 import sys
 
-from tests.server.conftest import start_server, stop_server, wait_status, wait_trial_time
+import pytest
+
+from tests.server.conftest import settle, start_server, stop_server, wait_status, wait_trial_time
 from vgc_core.recording import Recording
+
+
+@pytest.fixture
+def server(module_server):
+    """The tests here share one server; each leaves it idle (``settle``)."""
+    yield module_server
+    settle(module_server)
 
 
 def test_health_robot_and_openapi(server):

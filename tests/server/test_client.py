@@ -10,7 +10,15 @@ from pathlib import Path
 import pytest
 
 from server.client import Lab, LabError
-from tests.server.conftest import free_port, start_server, stop_server
+from tests.server.conftest import free_port, settle, start_server, stop_server
+
+
+@pytest.fixture
+def server(module_server):
+    """The tests here share one server; each leaves it idle (``settle``)."""
+    yield module_server
+    settle(module_server)
+
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "circle_pid_vs_vg.py"
@@ -124,6 +132,8 @@ def _example(*args: str) -> subprocess.CompletedProcess:
 
 
 def test_the_example_runs_pid_then_vg_and_prints_the_reduction(server):
+    with Lab(server.url) as lab:
+        before = len(lab.trials())
     out = _example("--url", server.url, "--duration", "1")
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
@@ -136,7 +146,7 @@ def test_the_example_runs_pid_then_vg_and_prints_the_reduction(server):
     assert printed, lines[2]
     with Lab(server.url) as lab:
         expected = lab.compare(names[0], names[1])["mean_S_reduction_percent"]
-        trials = lab.trials()
+        trials = lab.trials()[before:]  # the example's own (the server is shared)
     assert float(printed.group(1)) == pytest.approx(expected, abs=0.005)
     assert [t["spec"]["controller"] for t in trials] == ["pid", "vg"]
     assert all(t["spec"]["duration_s"] == 1.0 for t in trials)

@@ -9,8 +9,15 @@ import math
 
 import pytest
 
-from tests.server.conftest import wait_status
+from tests.server.conftest import settle, wait_status
 from vgc_core.defaults import PAPER_GAINS
+
+
+@pytest.fixture
+def server(module_server):
+    """The tests here share one server; each leaves it idle (``settle``)."""
+    yield module_server
+    settle(module_server)
 
 
 def test_defaults_are_the_papers_table_2_and_the_servers_limits(server):
@@ -49,6 +56,7 @@ def test_csv_waypoints_parse_or_say_which_line_is_wrong(server):
 
 def test_plan_preview_draws_the_path_or_refuses_it_before_anything_moves(server):
     with server.client() as c:
+        before = c.get("/api/trials").json()
         ok = c.post("/api/plan", json={"path": {"kind": "circle", "radius_m": 0.05},
                                        "duration_s": 4}).json()  # fmt: skip
         pts = ok["x_desired"]
@@ -62,7 +70,7 @@ def test_plan_preview_draws_the_path_or_refuses_it_before_anything_moves(server)
         gains = c.post("/api/plan", json={"controller": "pid", "gains": {"kp": -1}})
         assert gains.status_code == 422 and "kp" in gains.json()["message"]
         assert c.get("/api/robot").json()["state"] == "idle"  # nothing ran
-        assert c.get("/api/trials").json() == []
+        assert c.get("/api/trials").json() == before  # a preview starts no trial
 
 
 def test_series_and_compare_csv_carry_the_numbers_of_vgc_compare(server):
