@@ -261,6 +261,9 @@ class ControlLoop:
         t = float(block.t[i])
         if not np.isfinite(err[i]):
             return f"the state became non-finite at t = {t:.3f} s (the closed loop is unstable)"
+        if not np.all(np.isfinite(block.voltage[i])):
+            return (f"the commanded voltage became non-finite at t = {t:.3f} s (a broken "
+                    "control law or backend): outputs zeroed")  # fmt: skip
         return (
             f"tracking error {err[i] * 1000:.1f} mm exceeded the {self.max_error_m * 1000:.0f} mm "
             f"safety limit at t = {t:.3f} s (the closed loop is unstable or the arm is blocked)"

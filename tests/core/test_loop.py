@@ -217,6 +217,52 @@ def test_unstable_gains_are_aborted_by_the_safety_limit(circle_plan):
     assert result.steps < circle_plan.steps
 
 
+def test_the_safety_limit_stops_at_its_value_and_records_nothing_beyond_it(circle_plan):
+    """The limit is the number given, not a looser one, and the first sample beyond it
+    is the first one not recorded (the simulator is deterministic: the same trial with
+    and without the limit is the same up to it)."""
+    gains = Controller(paper_gains("circle", "pid"))
+    free = ControlLoop(Simulator(), gains, circle_plan)
+    blocks = _collect(free)
+    free.run()
+    err = np.linalg.norm(np.concatenate([b.tracking_error for b in blocks]), axis=1)
+    limit = 0.5 * float(err.max())
+    first_bad = int(np.argmax(err > limit))
+    assert 0 < first_bad < circle_plan.steps - 1
+    limited = ControlLoop(Simulator(), gains, circle_plan, max_error_m=limit)
+    kept_blocks = _collect(limited)
+    result = limited.run()
+    assert result.status == "aborted"
+    assert f"exceeded the {limit * 1000:.0f} mm safety limit" in result.reason
+    kept = np.linalg.norm(np.concatenate([b.tracking_error for b in kept_blocks]), axis=1)
+    assert result.steps == len(kept) == first_bad
+    assert kept.max() <= limit
+    np.testing.assert_array_equal(kept, err[:first_bad])
+
+
+class _NaNVoltsAt(Simulator):
+    """A simulator whose commanded voltage turns NaN at one step (a broken law or a
+    driver returning garbage) while the tracking error stays finite."""
+
+    def __init__(self, step: int) -> None:
+        super().__init__()
+        self.step = step
+
+    def run_block(self, controller, servo, plan, block):  # noqa: ANN001 - Backend's own
+        out = super().run_block(controller, servo, plan, block)
+        i = self.step - block.first
+        if 0 <= i < len(block):
+            block.voltage[i, 2] = np.nan
+        return out
+
+
+def test_a_non_finite_voltage_aborts_and_says_so(circle_plan):
+    loop = ControlLoop(_NaNVoltsAt(700), Controller(paper_gains("circle", "pid")), circle_plan)
+    result = loop.run()
+    assert result.status == "aborted" and result.steps == 700
+    assert "voltage" in result.reason and "non-finite" in result.reason, result.reason
+
+
 def test_integral_preload_removes_the_start_up_transient(circle_plan):
     gains = paper_gains("circle", "pid")
 

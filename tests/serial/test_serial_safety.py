@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import threading
 import time
 import tty
@@ -132,6 +133,25 @@ def test_after_a_stop_an_abort_or_a_zeroing_the_rig_gets_no_voltage(tmp_path, ho
     assert 300 <= result.steps < plan.steps
     zero = _assert_nothing_after_the_zeroing(entries)
     assert asked <= zero["t"] <= asked + PROMPT_S, (zero["t"] - asked, zero)
+
+
+def test_the_rod_speed_limit_trips_at_its_value_not_beyond(tmp_path):
+    """A rod faster than ``rod_speed_m_s`` stops the trial at the first sample over it:
+    with a limit of 30 mm/s (the move to the start reaches it; 0.1 m/s lets this trial
+    run to its end) the speed reported is that limit's, not a multiple of it. The speed
+    is measured over the board's own clock, so a late host does not change it."""
+    limit = 0.03
+    with rig_process() as (address, _rig):
+        robot = _robot(address, rod_speed_m_s=limit)
+        plan = plan_trial(robot.geometry, CirclePath(), 1000.0, 4.0)
+        loop = ControlLoop(robot, Controller(paper_gains("circle", "pid")), plan, realtime=True,
+                           max_error_m=LOOSE_M)  # fmt: skip
+        result = loop.run()
+    assert result.status == "aborted", result
+    found = re.search(r"a rod moved at ([0-9.]+) m/s \(limit ([0-9.]+) m/s\)", result.reason)
+    assert found, result.reason
+    assert float(found.group(2)) == limit
+    assert limit <= float(found.group(1)) <= 2 * limit, result.reason
 
 
 def test_an_emergency_stop_during_the_handshake_ends_it_before_anything_moves(tmp_path):

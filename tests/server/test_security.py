@@ -43,6 +43,10 @@ def token_server(tmp_path_factory):
     stop_server(s)
 
 
+LIMIT = 2_000_000
+"""The server's default body limit, bytes (server/security.py AccessPolicy)."""
+
+
 def _rebinding(port: int) -> dict[str, str]:
     """The headers a browser sends from a page on a rebound name (DNS rebinding)."""
     return {"Host": f"{EVIL}:{port}", "Origin": f"http://{EVIL}:{port}"}
@@ -214,11 +218,17 @@ def test_a_body_over_the_limit_is_refused_before_it_is_read(open_server):
     answer = _raw(port, head)
     assert answer.startswith(b"HTTP/1.1 413"), answer[:200]
     assert b"at most" in answer
-    # Chunked, no length announced: refused once the limit is passed.
+    # One byte over the limit, announced and never sent: refused at once on the length
+    # alone (reading first would wait out the 1.5 s body deadline: a 408).
+    over = head.replace(b"70000000", str(LIMIT + 1).encode())
+    answer = _raw(port, over)
+    assert answer.startswith(b"HTTP/1.1 413"), answer[:200]
+    # Chunked, no length announced: refused once the limit is passed (2.5 MB, between
+    # the limit and twice it).
     with open_server.client() as c:
 
         def chunks():
-            for _ in range(400):
+            for _ in range(250):
                 yield b"[" * 10_000
 
         r = c.post("/api/plan", content=chunks(), headers={"Content-Type": "application/json"})
