@@ -136,11 +136,12 @@ def test_after_a_stop_an_abort_or_a_zeroing_the_rig_gets_no_voltage(tmp_path, ho
 
 
 def test_the_rod_speed_limit_trips_at_its_value_not_beyond(tmp_path):
-    """A rod faster than ``rod_speed_m_s`` stops the trial at the first sample over it:
-    with a limit of 30 mm/s (the move to the start reaches it; 0.1 m/s lets this trial
-    run to its end) the speed reported is that limit's, not a multiple of it. The speed
-    is measured over the board's own clock, so a late host does not change it."""
-    limit = 0.03
+    """A rod faster than ``rod_speed_m_s`` stops the trial at the first sample over it.
+    With a limit of 3 mm/s, well below what the move to the start needs (the encoder
+    counts alone make 1-4 mm/s steps), the speed reported is that limit's, not a
+    multiple of it (a ten times looser limit would report 30 mm/s or never trip). The
+    speed is measured over the board's own clock, so a late host does not change it."""
+    limit = 0.003
     with rig_process() as (address, _rig):
         robot = _robot(address, rod_speed_m_s=limit)
         plan = plan_trial(robot.geometry, CirclePath(), 1000.0, 4.0)
@@ -148,10 +149,10 @@ def test_the_rod_speed_limit_trips_at_its_value_not_beyond(tmp_path):
                            max_error_m=LOOSE_M)  # fmt: skip
         result = loop.run()
     assert result.status == "aborted", result
-    found = re.search(r"a rod moved at ([0-9.]+) m/s \(limit ([0-9.]+) m/s\)", result.reason)
+    found = re.search(r"a rod moved at ([0-9.e-]+) m/s \(limit ([0-9.e-]+) m/s\)", result.reason)
     assert found, result.reason
     assert float(found.group(2)) == limit
-    assert limit <= float(found.group(1)) <= 2 * limit, result.reason
+    assert limit < float(found.group(1)) <= 3 * limit, result.reason
 
 
 def test_an_emergency_stop_during_the_handshake_ends_it_before_anything_moves(tmp_path):
