@@ -63,9 +63,10 @@ def make_copy(work: Path) -> None:
     what was there but keeping its caches."""
     ls = ["git", "ls-files", "-co", "--exclude-standard", "-z"]
     listed = subprocess.run(ls, cwd=ROOT, check=True, capture_output=True).stdout.decode()
-    for name in ("vgc_core", "vgc_cli", "vgc_study", "server", "web", "tests", "scripts"):
-        shutil.rmtree(work / name, ignore_errors=True)
-    for name in filter(None, listed.split("\0")):
+    names = [name for name in listed.split("\0") if name]
+    for top in {name.split("/", 1)[0] for name in names if "/" in name}:
+        shutil.rmtree(work / top, ignore_errors=True)  # files removed from the checkout go too
+    for name in names:
         src = ROOT / name
         if src.is_file():
             dst = work / name
@@ -145,9 +146,10 @@ def main() -> int:
             code, line = run_tests(args.work, m.tests)
         finally:
             (args.work / m.file).write_text(original)
+        took = time.monotonic() - t0
         status = "timeout" if code is None else "survived" if code == 0 else "killed"
-        outcomes.append(Outcome(m, status, time.monotonic() - t0, "" if code == 0 else line))
-        print(f"[{i}/{len(mutants)}] {status:8} {time.monotonic() - t0:6.0f} s  "
+        outcomes.append(Outcome(m, status, took, "" if code == 0 else line))
+        print(f"[{i}/{len(mutants)}] {status:8} {took:6.0f} s  "
               f"{m.file}: {m.bug}" + (f"\n      {line}" if code else ""), flush=True)  # fmt: skip
     killed = sum(o.status != "survived" for o in outcomes)
     print(f"\nkilled {killed}, survived {len(outcomes) - killed} of {len(outcomes)}")

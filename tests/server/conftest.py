@@ -16,6 +16,8 @@ from pathlib import Path
 import httpx
 import pytest
 
+from tests.waiting import wait_until
+
 
 def free_port() -> int:
     with socket.socket() as s:
@@ -121,16 +123,15 @@ def wait_trial_time(client: httpx.Client, trial_id: str, seconds: float,
                     timeout: float = 60.0) -> dict:  # fmt: skip
     """Wait until the running trial has done ``seconds`` of its steps (its own clock,
     not the wall's: a busy machine slows the wall, never the count), and return it."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+
+    def far_enough() -> dict | None:
         trial = client.get(f"/api/trials/{trial_id}").json()
-        duration = trial["spec"]["duration_s"]
-        if trial["status"] != "planning" and trial["progress"] * duration >= seconds:
-            return trial
         if trial["status"] in ("completed", "stopped", "aborted"):
             raise AssertionError(f"trial {trial_id} ended ({trial['status']}) before {seconds} s")
-        time.sleep(0.02)
-    raise AssertionError(f"trial {trial_id} did not reach {seconds} s of its steps in {timeout} s")
+        done_s = trial["progress"] * trial["spec"]["duration_s"]
+        return trial if trial["status"] != "planning" and done_s >= seconds else None
+
+    return wait_until(far_enough, timeout, f"trial {trial_id} reaching {seconds} s of its steps")
 
 
 @pytest.fixture(scope="session", autouse=True)
