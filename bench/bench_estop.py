@@ -63,11 +63,23 @@ def _start_trial(c: httpx.Client) -> dict:
         time.sleep(0.1)
 
 
+class LostStop(Exception):
+    """An emergency stop whose answer never came (the worst result this bench can find)."""
+
+
 def _one_stop(server, c: httpx.Client) -> tuple[float, float, float]:
     trial = _start_trial(c)
     time.sleep(0.5)
     wall = time.time_ns()
-    sent, answer, answered = estop_raw(server.port)
+    try:
+        sent, answer, answered = estop_raw(server.port)
+    except TimeoutError:
+        done = wait_status(c, trial["id"], timeout=60)
+        landed = done["status"] == "aborted" and done["result"]["reason"] == "emergency stop"
+        raise LostStop(
+            f"no answer in 30 s; the trial ended {done['status']} ({done['result']['reason']}): "
+            + ("the stop reached the robot process" if landed else "the stop did NOT land")
+        ) from None
     done = wait_status(c, trial["id"], timeout=60)
     assert done["status"] == "aborted", done
     if answer["zeroed_ns"] is None and "robot process exited" in done["result"]["reason"]:
@@ -103,7 +115,7 @@ def _storm(server, stop: threading.Event) -> None:
         t.join(30)
 
 
-def measure(server, kind: str, stops: int) -> tuple[list[float], list[float], list[float]]:
+def measure(server, kind: str, stops: int) -> tuple[list[float], list[float], list[float], int]:
     load = None
     stop = threading.Event()
     storm = None
@@ -115,11 +127,17 @@ def measure(server, kind: str, stops: int) -> tuple[list[float], list[float], li
                                  "3600"], cwd=ROOT)  # fmt: skip
         time.sleep(2.0)
     zeroed, answered, last = [], [], []
+    lost = 0
     try:
         with httpx.Client(base_url=server.url, timeout=120) as c:
             for _ in range(stops):
                 try:
                     z, a, s = _one_stop(server, c)
+                except LostStop as err:
+                    lost += 1
+                    print(f"  LOST STOP: {err}\n  the server's last output:\n"
+                          f"{server.log_tail(30)}", flush=True)  # fmt: skip
+                    continue
                 except (AssertionError, httpx.HTTPError, KeyError, LookupError) as err:
                     if kind != "respawn storm":
                         raise
@@ -135,7 +153,7 @@ def measure(server, kind: str, stops: int) -> tuple[list[float], list[float], li
             load.wait()
         if storm is not None:
             storm.join(60)
-    return zeroed, answered, last
+    return zeroed, answered, last, lost
 
 
 def main() -> int:
@@ -149,12 +167,16 @@ def main() -> int:
     print(f"bench_estop: {os.cpu_count()} cores, {args.stops} stops per load, target p99 "
           f"<= {TARGET_MS:.0f} ms", flush=True)  # fmt: skip
     worst = 0.0
+    lost_total = 0
     with tempfile.TemporaryDirectory() as tmp:
         server = start_server(Path(tmp))
         failed = True
         try:
             for kind in kinds:
-                zeroed, answered, last = measure(server, kind, args.stops)
+                zeroed, answered, last, lost = measure(server, kind, args.stops)
+                lost_total += lost
+                if lost:
+                    print(f"{kind}: {lost} of {args.stops} stops LOST (no answer)", flush=True)
                 if not zeroed:
                     print(f"{kind}: no stop measured")
                     continue
@@ -165,12 +187,13 @@ def main() -> int:
                     print(_row(name, values), flush=True)
             failed = False
         finally:
-            if failed:  # a lost stop is the one result this bench exists to find: say why
+            if failed:  # the bench itself broke: the server's side of it
                 print(f"the server's last output:\n{server.log_tail(80)}", flush=True)
             stop_server(server)
-    verdict = "met" if worst <= TARGET_MS else "NOT met"
-    print(f"worst p99 {worst:.1f} ms: target {verdict}")
-    return 0 if worst <= TARGET_MS else 1
+    ok = worst <= TARGET_MS and lost_total == 0
+    print(f"worst p99 {worst:.1f} ms, {lost_total} stops lost: target "
+          f"{'met' if ok else 'NOT met'}")  # fmt: skip
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
