@@ -24,9 +24,10 @@ export function setToken(value) {
 
 /**
  * Call the API. `body` is sent as JSON unless it is a string (sent as text/csv).
- * Resolves to the parsed JSON (or null for 204).
+ * Resolves to the parsed JSON (or null for 204). With `timeoutMs`, a request with no
+ * answer by then is abandoned and fails with code "timeout".
  */
-export async function api(method, path, body) {
+export async function api(method, path, body, { timeoutMs } = {}) {
   const headers = {};
   if (token()) headers["Authorization"] = `Bearer ${token()}`;
   let payload;
@@ -38,9 +39,13 @@ export async function api(method, path, body) {
     payload = JSON.stringify(body);
   }
   let response;
+  const signal = timeoutMs ? AbortSignal.timeout(timeoutMs) : undefined;
   try {
-    response = await fetch(path, { method, headers, body: payload });
+    response = await fetch(path, { method, headers, body: payload, signal });
   } catch (err) {
+    if (signal?.aborted) {
+      throw new ApiError(0, "timeout", `No answer from the server within ${timeoutMs} ms.`);
+    }
     throw new ApiError(0, "network", "The server cannot be reached: is vgc serve running?");
   }
   if (response.status === 204) return null;

@@ -49,12 +49,25 @@ export const ui = {
   },
 };
 
+const ESTOP_TRY_MS = 1000;
+const ESTOP_TRIES = 5;
+
+// The stop is idempotent and answered within ~0.5 s (the server's confirmation wait),
+// so a press with no answer by ESTOP_TRY_MS (a lost connection, seen twice in ~3,000
+// stops under load: docs/performance.md) is pressed again on a fresh request.
 async function emergencyStop() {
-  try {
-    const stop = await api("POST", "/api/estop");
-    ui.notify(`Emergency stop: ${stop.message}.`, stop.outputs_zeroed ? "info" : "error");
-  } catch (err) {
-    ui.fail(err);
+  for (let attempt = 1; ; attempt++) {
+    try {
+      const stop = await api("POST", "/api/estop", undefined, { timeoutMs: ESTOP_TRY_MS });
+      const retried = attempt > 1 ? ` (answered on try ${attempt})` : "";
+      ui.notify(`Emergency stop: ${stop.message}${retried}.`, stop.outputs_zeroed ? "info" : "error");
+      return;
+    } catch (err) {
+      if (!(err instanceof ApiError && err.code === "timeout") || attempt >= ESTOP_TRIES) {
+        ui.fail(err);
+        return;
+      }
+    }
   }
 }
 

@@ -340,6 +340,33 @@ def test_emergency_stop_from_the_keyboard_mid_trial_keeps_the_recording(browser_
     shot(page, "estop")
 
 
+def test_an_emergency_stop_whose_answer_never_comes_is_pressed_again(browser_page, lab):
+    """The first stop request is swallowed (a lost connection: the page never hears
+    back); the dashboard abandons it after a second and presses again, and that one
+    stops the trial."""
+    page = browser_page
+    # Unrecorded, so the recordings table of the next test is as the earlier ones left it.
+    trial = api(lab).post("/api/trials", json={"duration_s": 60, "record": False}).json()
+    swallowed: list = []
+
+    def lose_the_first(route) -> None:
+        if not swallowed:
+            swallowed.append(route)  # never answered: the request hangs like a lost one
+        else:
+            route.continue_()
+
+    page.route("**/api/estop", lose_the_first)
+    try:
+        page.click("#estop")
+        wait_text(page, "#notice-text", "answered on try 2", 15)
+        shot(page, "estop-retried")
+    finally:
+        page.unroute("**/api/estop")
+    assert len(swallowed) == 1
+    done = wait_status(api(lab), trial["id"])
+    assert done["status"] == "aborted" and done["result"]["reason"] == "emergency stop"
+
+
 def test_the_table_sorts_filters_and_deletes_only_after_confirmation(browser_page, lab):
     page = browser_page
     page.click("#tab-recordings")
