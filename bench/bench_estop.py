@@ -15,12 +15,20 @@ Target (issue 12): p99 <= 100 ms under every load on this 2-core machine, and th
 recorded sample no later than 100 ms after the request.
 
     python bench/bench_estop.py [--stops 10] [--kinds idle,"workspace maps"]
+        [--rounds 1] [--diagnose]
+
+``--rounds N`` runs the whole sequence of loads N times on the same server (the lost
+stops of issue 12 came after other loads had run). ``--diagnose`` gives a stop 8 s
+instead of 30 and, when one is lost, prints the kernel's view of its connection
+(``ss -tani``) and every thread's stack in the server and its children (``py-spy dump``,
+if py-spy is installed), while the stall is still there.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import signal
 import statistics
 import subprocess
@@ -36,7 +44,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from tests.server.conftest import start_server, stop_server, wait_status  # noqa: E402
-from tests.server.loads import LOAD_KINDS, estop_raw  # noqa: E402
+from tests.server.loads import LOAD_KINDS, EstopTimeout, estop_raw  # noqa: E402
 from vgc_core.recording import Recording  # noqa: E402
 
 TARGET_MS = 100.0
@@ -67,18 +75,42 @@ class LostStop(Exception):
     """An emergency stop whose answer never came (the worst result this bench can find)."""
 
 
-def _one_stop(server, c: httpx.Client) -> tuple[float, float, float]:
+def _diagnosis(server, local_port: int | None) -> str:
+    """The kernel's view of the lost stop's connection and the server's stacks, now."""
+    parts = []
+    flt = f"sport = :{local_port} or dport = :{local_port}" if local_port else ""
+    ss = subprocess.run(["ss", "-tani", *(["( " + flt + " )"] if flt else [])],
+                        capture_output=True, text=True)  # fmt: skip
+    parts.append(f"ss -tani {flt}:\n{ss.stdout}{ss.stderr}")
+    listen = subprocess.run(["ss", "-tlni", f"( sport = :{server.port} )"],
+                            capture_output=True, text=True)  # fmt: skip
+    parts.append(f"listening socket:\n{listen.stdout}")
+    pyspy = shutil.which("py-spy") or shutil.which("py-spy", path=str(Path(sys.executable).parent))
+    if pyspy is None:
+        parts.append("(py-spy not installed: no stacks)")
+        return "\n".join(parts)
+    children = subprocess.run(["pgrep", "-P", str(server.proc.pid)], capture_output=True,
+                              text=True).stdout.split()  # fmt: skip
+    for pid in [str(server.proc.pid), *children]:
+        dump = subprocess.run([pyspy, "dump", "--pid", pid], capture_output=True, text=True)
+        parts.append(f"py-spy dump --pid {pid}:\n{dump.stdout}{dump.stderr}")
+    return "\n".join(parts)
+
+
+def _one_stop(server, c: httpx.Client, diagnose: bool) -> tuple[float, float, float]:
     trial = _start_trial(c)
     time.sleep(0.5)
     wall = time.time_ns()
     try:
-        sent, answer, answered = estop_raw(server.port)
-    except TimeoutError:
+        sent, answer, answered = estop_raw(server.port, 8.0 if diagnose else 30.0)
+    except EstopTimeout as err:
+        seen = _diagnosis(server, err.local_port) if diagnose else ""
         done = wait_status(c, trial["id"], timeout=60)
         landed = done["status"] == "aborted" and done["result"]["reason"] == "emergency stop"
         raise LostStop(
-            f"no answer in 30 s; the trial ended {done['status']} ({done['result']['reason']}): "
+            f"{err}; the trial ended {done['status']} ({done['result']['reason']}): "
             + ("the stop reached the robot process" if landed else "the stop did NOT land")
+            + (f"\n{seen}" if seen else "")
         ) from None
     done = wait_status(c, trial["id"], timeout=60)
     assert done["status"] == "aborted", done
@@ -115,7 +147,9 @@ def _storm(server, stop: threading.Event) -> None:
         t.join(30)
 
 
-def measure(server, kind: str, stops: int) -> tuple[list[float], list[float], list[float], int]:
+def measure(
+    server, kind: str, stops: int, diagnose: bool = False
+) -> tuple[list[float], list[float], list[float], int]:
     load = None
     stop = threading.Event()
     storm = None
@@ -132,7 +166,7 @@ def measure(server, kind: str, stops: int) -> tuple[list[float], list[float], li
         with httpx.Client(base_url=server.url, timeout=120) as c:
             for _ in range(stops):
                 try:
-                    z, a, s = _one_stop(server, c)
+                    z, a, s = _one_stop(server, c, diagnose)
                 except LostStop as err:
                     lost += 1
                     print(f"  LOST STOP: {err}\n  the server's last output:\n"
@@ -160,6 +194,9 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--stops", type=int, default=10, help="emergency stops per load")
     p.add_argument("--kinds", default="", help="comma-separated subset of the loads")
+    p.add_argument("--rounds", type=int, default=1, help="times to run the whole sequence")
+    p.add_argument("--diagnose", action="store_true",
+                   help="8 s per stop; on a lost one print ss and py-spy stacks")  # fmt: skip
     args = p.parse_args()
     kinds = ["idle", *LOAD_KINDS, "respawn storm"]
     if args.kinds:
@@ -172,8 +209,8 @@ def main() -> int:
         server = start_server(Path(tmp))
         failed = True
         try:
-            for kind in kinds:
-                zeroed, answered, last, lost = measure(server, kind, args.stops)
+            for kind in [k for _ in range(args.rounds) for k in kinds]:
+                zeroed, answered, last, lost = measure(server, kind, args.stops, args.diagnose)
                 lost_total += lost
                 if lost:
                     print(f"{kind}: {lost} of {args.stops} stops LOST (no answer)", flush=True)

@@ -19,8 +19,20 @@ import vgc_core
 
 from . import errors
 from .docs import document_bodies, mount_docs
+from .experiment_models import ExperimentCreate
+from .experiments import ExperimentQueue
 from .models import TrialCreate
-from .routers import analysis, health, paths, recordings, replay, telemetry, trials, viser
+from .routers import (
+    analysis,
+    experiments,
+    health,
+    paths,
+    recordings,
+    replay,
+    telemetry,
+    trials,
+    viser,
+)
 from .scene import ArmScene
 from .security import AccessPolicy, Guard
 from .settings import Settings
@@ -45,6 +57,7 @@ def create_app(settings: Settings) -> FastAPI:
             scene = ArmScene(await asyncio.to_thread(lambda: manager.geometry))
         app.state.scene = scene
         manager.scene = scene
+        app.state.experiments.open()
         # Everything loaded so far lives as long as the server: keep the collector from
         # walking it again in every full collection (one took ~140 ms of the event loop,
         # an emergency stop waiting behind it; bench/bench_estop.py).
@@ -53,7 +66,9 @@ def create_app(settings: Settings) -> FastAPI:
         try:
             yield
         finally:
+            app.state.experiments.hold()
             await asyncio.to_thread(manager.shutdown)
+            await asyncio.to_thread(app.state.experiments.close)
             app.state.work.close()
             if scene is not None:
                 await asyncio.to_thread(scene.close)
@@ -73,12 +88,15 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.settings = settings
     app.state.hub = TelemetryHub()
     app.state.manager = TrialManager(settings, app.state.hub)
+    app.state.experiments = ExperimentQueue(app.state.manager, settings.recordings,
+                                            simulated=settings.backend == "sim")  # fmt: skip
     app.state.work = WorkPool()
     app.state.scene = None
     errors.install(app)
-    for module in (health, trials, paths, recordings, replay, analysis, telemetry, viser):
+    for module in (health, trials, experiments, paths, recordings, replay, analysis, telemetry,
+                   viser):  # fmt: skip
         app.include_router(module.router)
-    document_bodies(app, [TrialCreate])
+    document_bodies(app, [TrialCreate, ExperimentCreate])
     mount_docs(app)
     mount_dashboard(app)
     policy = AccessPolicy.build(settings.host, settings.port, settings.allowed_hosts,

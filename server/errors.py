@@ -28,6 +28,9 @@ from vgc_core.errors import excerpt
 __all__ = [
     "ErrorBody",
     "TrialConflict",
+    "ExperimentRunning",
+    "ExperimentConflict",
+    "UnknownExperiment",
     "UnknownTrial",
     "Unauthorized",
     "SceneUnavailable",
@@ -45,6 +48,8 @@ class ErrorBody(BaseModel):
     """A sentence saying what was wrong and what is allowed."""
     trial_id: str | None = None
     """For trial_running: the trial that is running."""
+    experiment_id: str | None = None
+    """For experiment_running: the experiment that owns the robot."""
 
 
 class TrialConflict(VgcError):
@@ -53,6 +58,29 @@ class TrialConflict(VgcError):
     def __init__(self, trial_id: str) -> None:
         self.trial_id = trial_id
         super().__init__(f"trial {trial_id} is running: stop it first (one trial at a time)")
+
+
+class ExperimentRunning(VgcError):
+    """A trial started by hand while an experiment owns the robot (HTTP 409)."""
+
+    code = "experiment_running"
+
+    def __init__(self, experiment_id: str, name: str) -> None:
+        self.experiment_id = experiment_id
+        super().__init__(
+            f"experiment {experiment_id} ({name!r}) is running on the robot: pause or cancel "
+            f"it first (POST /api/experiments/{experiment_id}/pause)"
+        )
+
+
+class ExperimentConflict(VgcError):
+    """An experiment command that its state does not allow (HTTP 409)."""
+
+    code = "experiment_conflict"
+
+
+class UnknownExperiment(VgcError, LookupError):
+    code = "unknown_experiment"
 
 
 class UnknownTrial(VgcError, LookupError):
@@ -93,7 +121,10 @@ ERRORS: dict[type[VgcError], int] = {
     NotARecording: 422,
     UnknownRecording: 404,
     UnknownTrial: 404,
+    UnknownExperiment: 404,
     TrialConflict: 409,
+    ExperimentRunning: 409,
+    ExperimentConflict: 409,
     Unauthorized: 401,
     SceneUnavailable: 409,
     RecordingWriteError: 507,
@@ -136,6 +167,8 @@ def _body(err: VgcError, request: Request | None = None) -> dict[str, object]:
     body = {"error": err.code, "message": _public_message(str(err), request)}
     if isinstance(err, TrialConflict):
         body["trial_id"] = err.trial_id
+    if isinstance(err, ExperimentRunning):
+        body["experiment_id"] = err.experiment_id
     return body
 
 

@@ -30,6 +30,7 @@ from vgc_core.recording import Recording, compare_recordings, comparison_figure,
 from vgc_core.spec import TrialSpec
 
 from .errors import InvalidRequest, validation_message
+from .experiment_models import ExperimentCreate
 from .models import TrialCreate
 
 __all__ = [
@@ -85,6 +86,11 @@ def parse_trial(body: bytes) -> tuple[TrialSpec, bool]:
     """POST /api/trials's body as (the core's TrialSpec, whether to record it)."""
     create = parse_body(TrialCreate, body)
     return create.to_spec(), create.record
+
+
+def parse_experiment(body: bytes) -> ExperimentCreate:
+    """POST /api/experiments's body, checked against its schema."""
+    return parse_body(ExperimentCreate, body)
 
 
 def plan_preview(geometry: Geometry, body: bytes) -> bytes:

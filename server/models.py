@@ -8,10 +8,11 @@ from typing import Annotated, Literal
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
 from vgc_core.paths import WAYPOINTS_MAX
+from vgc_core.plants import Noise
 from vgc_core.spec import TrialSpec
 
 __all__ = [
-    "Finite", "GainsIn", "PathIn", "TrialCreate", "TrialPublic", "ResultPublic",
+    "Finite", "GainsIn", "PathIn", "NoiseIn", "TrialCreate", "TrialPublic", "ResultPublic",
     "RecordingPublic", "RobotPublic", "HealthPublic", "SensitivityPublic", "WorkspacePublic",
     "ReplayOpen", "ReplayChange", "EstopPublic", "json_body",
 ]  # fmt: skip
@@ -61,6 +62,20 @@ class GainsIn(_Strict):
     k2: Finite | None = None
 
 
+class NoiseIn(_Strict):
+    """The simulator's non-idealities for this trial, in place of the plant's own (an
+    experiment sets them per repeat so that repeats differ); refused on a real robot."""
+
+    disturbance_n: Finite = Field(0.0, ge=0, description="sinusoidal force on each rod, N")
+    disturbance_hz: Finite = Field(2.0, gt=0, description="its frequency, Hz")
+    encoder_counts_per_m: Finite = Field(0.0, ge=0, description="encoder counts per m (0: ideal)")
+    tip_noise_m: Finite = Field(0.0, ge=0, description="tip-sensor noise, standard deviation, m")
+    seed: int = Field(0, ge=0, lt=2**31, description="seed of the disturbance phases and the noise")
+
+    def to_noise(self) -> Noise:
+        return Noise(**self.model_dump())
+
+
 class TrialCreate(_Strict):
     """A trial to run: the same options as `vgc run`."""
 
@@ -77,6 +92,9 @@ class TrialCreate(_Strict):
         "(to the PID kp/kd given, or Table 2's, at the plan's mean |Lambda|: VG then equals "
         "that PID on average, the like-for-like comparison) or 'explicit' (k1, k2 given)",
     )
+    noise: NoiseIn | None = Field(
+        None, description="simulator only: this trial's noise and its seed (None: the plant's)"
+    )
 
     def to_spec(self) -> TrialSpec:
         """The core's TrialSpec (the CLI builds the same object from its options)."""
@@ -89,6 +107,7 @@ class TrialCreate(_Strict):
             radius_m=p.radius_m, displacement_m=tup(p.displacement_m),
             points_m=None if p.points_m is None else tuple(tuple(q) for q in p.points_m),
             times_s=tup(p.times_s), vg_gains=self.vg_gains,
+            noise=None if self.noise is None else self.noise.to_noise(),
         )  # fmt: skip
 
 
@@ -139,6 +158,8 @@ class TrialPublic(BaseModel):
     result: ResultPublic | None
     message: str | None = None
     """What the last command did to it (e.g. 'stop requested while planning: ...')."""
+    labels: dict[str, str] | None = None
+    """An experiment's trial: experiment id, condition label and repeat."""
 
 
 class EstopPublic(BaseModel):

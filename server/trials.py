@@ -31,7 +31,7 @@ from vgc_core.geometry import Geometry
 from vgc_core.loop import TrialResult
 from vgc_core.spec import TrialSpec
 
-from .errors import RobotProcessDied, TrialConflict, UnknownTrial
+from .errors import ExperimentRunning, RobotProcessDied, TrialConflict, UnknownTrial
 from .robot import EstopAck, RobotProcess, TrialStarted
 from .robot.handle import DESCRIBE_TIMEOUT_S
 from .settings import Settings
@@ -56,6 +56,8 @@ class Trial:
     steps_done: int = 0
     message: str | None = None
     """What the last command did to it (e.g. a stop during planning), for the response."""
+    labels: dict[str, str] | None = None
+    """An experiment's trial: its experiment id, condition and repeat (also recorded)."""
     done: threading.Event = field(default_factory=threading.Event, repr=False)
 
     @property
@@ -72,6 +74,7 @@ class Trial:
             "recording": self.recording,
             "result": _result_dict(self.result),
             "message": self.message,
+            "labels": self.labels,
         }
 
 
@@ -129,6 +132,8 @@ class TrialManager:
         """Counts state changes of trials (a cache of answers is keyed by it)."""
         self.scene = None
         """The 3-D scene (ArmScene), set by the app when it runs one."""
+        self.reserved_by: tuple[str, str] | None = None
+        """(id, name) of the experiment that owns the robot: other trials are refused."""
 
     # -- lifecycle -----------------------------------------------------------------
     def open(self) -> None:
@@ -188,22 +193,28 @@ class TrialManager:
         return trial if trial is not None and trial.status in ACTIVE else None
 
     # -- commands ------------------------------------------------------------------
-    def start(self, spec: TrialSpec, record: bool = True) -> Trial:
+    def start(self, spec: TrialSpec, record: bool = True, *, labels: dict[str, str] | None = None,
+              experiment: str | None = None) -> Trial:  # fmt: skip
         """Plan, open the recording and start the trial; raises before anything moves
-        on bad input (InvalidParameter, UnreachablePath, RecordingWriteError)."""
+        on bad input (InvalidParameter, UnreachablePath, RecordingWriteError), while
+        another trial runs (TrialConflict) or while an experiment other than
+        ``experiment`` owns the robot (ExperimentRunning)."""
         self.robot.ensure_ready()
         with self._lock:
+            reserved = self.reserved_by
+            if reserved is not None and reserved[0] != experiment:
+                raise ExperimentRunning(*reserved)
             if self.current is not None:
                 raise TrialConflict(self.current.id)
             trial = Trial(id=f"t{next(self._ids)}-{int(time.time())}", spec=spec,
-                          created_at=datetime.now(UTC).isoformat())  # fmt: skip
+                          created_at=datetime.now(UTC).isoformat(), labels=labels)  # fmt: skip
             self._trials[trial.id] = trial
             with self._estop_lock:  # from here on an emergency stop applies to it
                 self._current = trial
                 estop_seq = self._estop_count
             self.version += 1
             try:
-                reply = self.robot.start_trial(trial.id, spec, record, estop_seq)
+                reply = self.robot.start_trial(trial.id, spec, record, estop_seq, labels)
             except Exception:
                 self._forget(trial)
                 raise

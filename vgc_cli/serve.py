@@ -108,6 +108,7 @@ def _serve(app, settings) -> None:
                 name = signal.Signals(sig).name
             except ValueError:
                 name = f"signal {sig}"
+            app.state.experiments.hold()  # no next trial of an experiment
             app.state.manager.emergency_stop(f"the server is shutting down ({name})")
             super().handle_exit(sig, frame)
 

@@ -18,6 +18,7 @@ model or a documented typical value (docs/model.md); none is fitted to a result.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import asdict, dataclass, fields
 
@@ -31,6 +32,8 @@ from .kinematics import rod_lengths
 __all__ = [
     "DirectDrive",
     "TwoMassDrive",
+    "Noise",
+    "TYPICAL_NOISE",
     "Plant",
     "PLANT_KINDS",
     "make_plant",
@@ -265,6 +268,32 @@ class TwoMassDrive(NonIdeal):
 
 
 Plant = DirectDrive | TwoMassDrive
+
+
+@dataclass(frozen=True, kw_only=True)
+class Noise(NonIdeal):
+    """One trial's non-idealities on the simulator, in place of the plant's own.
+
+    An experiment gives every trial one, seeded per repeat, so that repeats of one
+    condition differ as runs on a real arm do (a disturbance with its own phases, tip
+    noise, encoder counts) while the conditions of one repeat share the same draw.
+    The values are the plant's (``NonIdeal``): each field replaces the plant's.
+    """
+
+    def __post_init__(self) -> None:
+        self._check_non_ideal()
+
+    def applied_to(self, plant: Plant) -> Plant:
+        """``plant`` with these non-idealities instead of its own."""
+        return dataclasses.replace(plant, **asdict(self))
+
+    def to_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+TYPICAL_NOISE = Noise(disturbance_n=1.0, tip_noise_m=1.0e-4, encoder_counts_per_m=2.048e6)
+"""The typical magnitudes of ``NonIdeal``'s field docs: 1 N at 2 Hz on each rod, 0.1 mm
+tip noise, 2048 counts per mm of rod. An experiment's ``noise = "typical"``."""
 """Every plant model the simulator accepts."""
 
 PLANT_KINDS: dict[str, type[DirectDrive] | type[TwoMassDrive]] = {

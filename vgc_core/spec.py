@@ -34,6 +34,7 @@ from .paths import (
     default_path,
 )
 from .planning import TrialPlan
+from .plants import Noise
 from .sensitivity import sensitivity_norm_batch
 
 __all__ = ["TrialSpec", "VG_GAIN_RULES", "plan_lambda_mean"]
@@ -72,6 +73,9 @@ class TrialSpec:
     vg_gains: str | None = None
     """VG only: 'paper', 'matched' or 'explicit' (the module docstring); None: explicit
     when k1 or k2 is given, else paper."""
+    noise: Noise | None = None
+    """Simulator only: this trial's non-idealities in place of the plant's (an
+    experiment's repeats differ by its seed); None: the plant as configured."""
 
     def __post_init__(self) -> None:
         if self.path not in PATH_KINDS:
@@ -90,6 +94,8 @@ class TrialSpec:
                 raise InvalidParameter(
                     name, getattr(self, name), f"only with path {' or '.join(kinds)}"
                 )
+        if self.noise is not None and not isinstance(self.noise, Noise):
+            raise InvalidParameter("noise", self.noise, "a Noise (the simulator's non-idealities)")
         if self.path == "waypoints" and self.points_m is None:
             raise InvalidParameter("points_m", None, "the waypoints of a waypoints path")
         self._check_gain_rule()

@@ -12,7 +12,7 @@ disagree about a trial.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 from .backends.base import Backend
@@ -69,16 +69,18 @@ def wire_trial(
     realtime: bool = False,
     recordings: Path | str | None = None,
     subscribers: Iterable[Subscriber] = (),
+    labels: Mapping[str, str] | None = None,
 ) -> TrialRun:
     """The loop for ``plan``, recorded into ``recordings`` (a folder; None: no
-    recording). Raises RecordingWriteError before anything moves if the recording
-    cannot be started."""
+    recording) with ``labels`` in its metadata. Raises RecordingWriteError before
+    anything moves if the recording cannot be started."""
     loop = ControlLoop(backend, controller, plan, realtime=realtime)
     trial = TrialRun(backend, plan, controller, loop)
     if recordings is not None:
         from .recording import TrialRecorder  # mcap is only needed when recording
 
-        recorder = TrialRecorder(recordings, plan, controller, backend, realtime=realtime)
+        recorder = TrialRecorder(recordings, plan, controller, backend, realtime=realtime,
+                                 labels=labels)  # fmt: skip
         recorder.open()
         recorder.on_fault = trial._recorder_failed
         loop.subscribe(recorder)

@@ -349,13 +349,16 @@ class RobotProcess:
                 self._described = (time.monotonic(), future.result())
 
     # -- commands -----------------------------------------------------------------------
-    def start_trial(self, trial_id: str, spec: TrialSpec, record: bool, estop_seq: int) -> Future:
+    def start_trial(self, trial_id: str, spec: TrialSpec, record: bool, estop_seq: int,
+                    labels: dict[str, str] | None = None) -> Future:  # fmt: skip
         """Ask the robot process to plan and start ``spec``. The future holds
         ``TrialStarted`` or the planning error (InvalidParameter, UnreachablePath,
         RecordingWriteError, ...). Call ``ensure_ready`` first."""
         child = self._running()
-        return child.request(lambda req: StartTrial(req, trial_id, spec, record, estop_seq),
-                             active=trial_id)  # fmt: skip
+        return child.request(
+            lambda req: StartTrial(req, trial_id, spec, record, estop_seq, labels),
+            active=trial_id,
+        )
 
     def stop(self, trial_id: str) -> None:
         """End the trial at its next block, or before it moves if it is planning."""

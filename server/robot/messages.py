@@ -37,6 +37,8 @@ class StartTrial:
     estop_seq: int
     """The web side's emergency-stop count when the trial became current: an emergency
     stop numbered above it that reached the robot process first aborts this trial too."""
+    labels: dict[str, str] | None = None
+    """Written into the recording (an experiment's id, condition and repeat)."""
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from urllib.parse import urlsplit
 
 import httpx
 
-__all__ = ["LOAD_KINDS", "load_functions", "applied", "estop_raw"]
+__all__ = ["LOAD_KINDS", "EstopTimeout", "load_functions", "applied", "estop_raw"]
 
 LOAD_KINDS = (
     "huge JSON bodies", "near-limit JSON plans", "text uploads", "workspace maps",
@@ -88,17 +88,37 @@ def applied(url: str, kind: str, settle_s: float = 1.0) -> Iterator[None]:
             t.join(60)
 
 
-def estop_raw(port: int) -> tuple[int, dict, int]:
+class EstopTimeout(TimeoutError):
+    """An emergency stop that got no answer: in which phase it waited, and from which
+    local port (to find its connection in ``ss``)."""
+
+    def __init__(self, phase: str, local_port: int | None, timeout_s: float) -> None:
+        super().__init__(f"no {phase} in {timeout_s:g} s (local port {local_port})")
+        self.phase = phase
+        self.local_port = local_port
+
+
+def estop_raw(port: int, timeout_s: float = 30.0) -> tuple[int, dict, int]:
     """Press the emergency stop as a bare client would, on a new connection: (when the
     connection was started, the answer, when the answer was complete), monotonic ns.
-    A raw socket keeps the client library's own costs out of the measurement."""
+    A raw socket keeps the client library's own costs out of the measurement. No answer
+    within ``timeout_s`` raises EstopTimeout, which says whether the connection was
+    never accepted ("connect"), or accepted and not answered ("answer")."""
     sent = time.monotonic_ns()
-    with socket.create_connection(("127.0.0.1", port), timeout=30) as s:
-        s.sendall(f"POST /api/estop HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
-                  "Content-Length: 0\r\nConnection: close\r\n\r\n".encode())  # fmt: skip
-        data = b""
-        while chunk := s.recv(65536):
-            data += chunk
+    try:
+        s = socket.create_connection(("127.0.0.1", port), timeout=timeout_s)
+    except TimeoutError:
+        raise EstopTimeout("connect", None, timeout_s) from None
+    with s:
+        local_port = s.getsockname()[1]
+        try:
+            s.sendall(f"POST /api/estop HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+                      "Content-Length: 0\r\nConnection: close\r\n\r\n".encode())  # fmt: skip
+            data = b""
+            while chunk := s.recv(65536):
+                data += chunk
+        except TimeoutError:
+            raise EstopTimeout("answer", local_port, timeout_s) from None
     answered = time.monotonic_ns()
     head, _, body = data.partition(b"\r\n\r\n")
     if not head.startswith(b"HTTP/1.1 200"):

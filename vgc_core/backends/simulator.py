@@ -26,7 +26,7 @@ from ..geometry import Geometry
 from ..integrators import BUF_COLS, BUF_ROWS, INTEGRATORS, StepWork, _advance, _measure
 from ..kinematics import rod_lengths
 from ..planning import TrialPlan
-from ..plants import P_FORCE_PER_VOLT, DirectDrive, Plant, TwoMassDrive
+from ..plants import P_FORCE_PER_VOLT, DirectDrive, Noise, Plant, TwoMassDrive
 from .base import SampleBlock
 
 __all__ = ["Simulator", "batch_scores"]
@@ -166,6 +166,8 @@ class Simulator:
         self.geometry = geometry or Geometry()
         self.dynamics = dynamics or ArmDynamics()
         self.plant = plant or DirectDrive()
+        self._own_plant = self.plant
+        """The plant as built; ``use_noise`` puts a trial's noise on a copy of it."""
         self.integrator = integrator
         self.substeps = substeps
         self._g = self.geometry.packed()
@@ -219,6 +221,12 @@ class Simulator:
         }
 
     # -- simulator-only tools ----------------------------------------------------
+    def use_noise(self, noise: Noise | None) -> None:
+        """Run the next trials with ``noise`` in place of the plant's own
+        non-idealities (None: the plant as built). The recording's ``plant`` says which."""
+        self.plant = self._own_plant if noise is None else noise.applied_to(self._own_plant)
+        self._p = self.plant.packed()
+
     def reset(self, config: np.ndarray, velocity: np.ndarray | None = None) -> None:
         """Put the arm at ``config`` (rad), at rest unless ``velocity`` is given.
 

@@ -22,7 +22,7 @@ import queue
 import shutil
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import BinaryIO
@@ -76,8 +76,11 @@ class TrialRecorder:
         realtime: bool = False,
         queue_blocks: int = 512,
         stream: BinaryIO | None = None,
+        labels: Mapping[str, str] | None = None,
     ) -> None:
         self.folder = Path(folder)
+        self.labels = dict(labels or {})
+        """Written as the ``labels`` metadata record (an experiment's id and condition)."""
         self.plan = plan
         self.controller = controller
         self.backend = backend
@@ -125,6 +128,8 @@ class TrialRecorder:
                 sid = w.register_schema(name, "jsonschema", json.dumps(schema).encode())
                 self._channels[topic] = w.register_channel(topic, "json", sid)
             w.add_metadata("trial", self._trial_metadata())
+            if self.labels:
+                w.add_metadata("labels", {str(k): str(v) for k, v in self.labels.items()})
             w.add_attachment(self._t0_ns, self._t0_ns, "path.json", "application/json",
                              json.dumps(self._path_attachment()).encode())  # fmt: skip
             w.add_attachment(self._t0_ns, self._t0_ns, "geometry.json", "application/json",
