@@ -30,6 +30,7 @@ import dataclasses
 import json
 import logging
 import os
+import stat
 import threading
 import time
 from datetime import UTC, datetime
@@ -126,6 +127,8 @@ class ExperimentQueue:
         self._closed = False
         self._cancel_current = False
         self._thread: threading.Thread | None = None
+        self.skipped: list[str] = []
+        """Files of the experiments folder that could not be read back, with why."""
         self._load()
 
     # -- lifecycle ---------------------------------------------------------------
@@ -340,8 +343,9 @@ class ExperimentQueue:
         for file in files:
             try:
                 state = _state_from_file(file)
-            except (OSError, ValueError, KeyError, TypeError, VgcError) as err:
+            except (OSError, ValueError, KeyError, TypeError, AttributeError, VgcError) as err:
                 log.warning("experiment file %s skipped: %s", file.name, err)
+                self.skipped.append(f"{file.name}: {err}")
                 continue
             if state.status in ("queued", "running", "paused"):
                 for rec in state.records:
@@ -365,8 +369,27 @@ def _noise_in(noise) -> NoiseIn:
     return NoiseIn(**noise.to_dict())
 
 
+STATE_FILE_BYTES = 50_000_000
+"""Largest experiment file read back (2,000 runs with waypoint paths stay far below)."""
+
+
+def _read_own_file(file: Path) -> bytes:
+    """The file's bytes: a regular file of the folder itself, never through a link (the
+    recordings folder is hostile input), and bounded."""
+    fd = os.open(file, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+    with os.fdopen(fd, "rb") as f:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise ValueError("not a regular file")
+        data = f.read(STATE_FILE_BYTES + 1)
+    if len(data) > STATE_FILE_BYTES:
+        raise ValueError(f"larger than {STATE_FILE_BYTES // 1_000_000} MB")
+    return data
+
+
 def _state_from_file(file: Path) -> ExperimentState:
-    raw = json.loads(file.read_bytes())
+    raw = json.loads(_read_own_file(file))
+    if not isinstance(raw, dict):
+        raise ValueError("not a JSON object")
     if raw.get("format") != "vgc-lab experiment" or raw.get("version") != FILE_VERSION:
         raise ValueError("not a vgc-lab experiment file of this version")
     definition = ExperimentCreate.model_validate(raw["definition"])

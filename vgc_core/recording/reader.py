@@ -246,6 +246,8 @@ class Recording:
         """The file name every message uses."""
         self.metadata: dict[str, str] = {}
         self.end: dict[str, str] | None = None
+        self.labels: dict[str, str] = {}
+        """The ``labels`` record: an experiment's id, condition and repeat (empty if none)."""
         self.incomplete = False
         self.problems: list[str] = []
         self.size_bytes = 0
@@ -383,6 +385,8 @@ class Recording:
                 self.metadata = dict(m.metadata)
             elif m.name == "trial_end":
                 self.end = dict(m.metadata)
+            elif m.name == "labels":
+                self.labels = {str(k)[:100]: str(v)[:1000] for k, v in m.metadata.items()}
         self._facts = parse_trial(self.metadata, self.name)
         if self.end is None:
             if not self.problems:
