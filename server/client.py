@@ -124,11 +124,14 @@ class Lab:
         return self._json("GET", "/api/trials")
 
     def wait(self, trial_id: str, timeout: float = 120.0, poll_s: float = 0.1) -> dict[str, Any]:
-        """Poll until the trial is completed, stopped or aborted, and return it.
+        """Poll until the trial is completed, stopped or aborted, and return it. Given an
+        experiment's id (``e...``), ``wait_experiment`` instead.
 
         Trials run on the wall clock, so ``timeout`` must exceed the trial's duration;
         on timeout the trial keeps running (TimeoutError: the script decides to stop it).
         """
+        if trial_id.startswith("e"):
+            return self.wait_experiment(trial_id, timeout=timeout)
         deadline = time.monotonic() + timeout
         while True:
             t = self.trial(trial_id)
@@ -141,6 +144,66 @@ class Lab:
     def stop(self, trial_id: str) -> dict[str, Any]:
         """End the trial at the next 10 ms block (status "stopped"); the recording is kept."""
         return self._json("POST", f"/api/trials/{trial_id}/stop")
+
+    # -- experiments -----------------------------------------------------------------
+    def experiment(self, name: str | dict[str, Any], *, grid: dict[str, Any] | None = None,
+                   conditions: list[dict[str, Any]] | None = None, repeats: int = 3,
+                   order: str = "randomized", seed: int = 0,
+                   noise: str | dict[str, float] | None = None) -> dict[str, Any]:  # fmt: skip
+        """Queue an experiment and return it (status "queued"); see ``wait``.
+
+        ``grid`` is ``{"paths": [...], "controllers": [...], "gain_presets": [...],
+        "duration_s": ...}``, or ``conditions`` a list of ``{"label", "trial": <a
+        POST /api/trials body>}``. A whole experiment document may be given instead of
+        ``name``. Trials started by hand meanwhile get LabError 409 ``experiment_running``.
+        """
+        if isinstance(name, dict):
+            body = dict(name)
+        else:
+            body = {"name": name, "repeats": repeats, "order": order, "seed": seed}
+            if grid is not None:
+                body["grid"] = grid
+            if conditions is not None:
+                body["conditions"] = conditions
+            if noise is not None:
+                body["noise"] = noise
+        return self._json("POST", "/api/experiments", json=body)
+
+    def experiment_status(self, experiment_id: str) -> dict[str, Any]:
+        """The experiment now: status, progress, its trials and its ``summary``."""
+        return self._json("GET", f"/api/experiments/{experiment_id}")
+
+    def wait_experiment(self, experiment_id: str, timeout: float = 3600.0, poll_s: float = 0.5,
+                        progress=None) -> dict[str, Any]:  # fmt: skip
+        """Poll until the experiment is completed or cancelled, or paused or interrupted
+        (which need a person: the emergency stop pauses it), and return it."""
+        deadline = time.monotonic() + timeout
+        while True:
+            e = self.experiment_status(experiment_id)
+            if progress is not None:
+                progress(e)
+            if e["status"] in ("completed", "cancelled", "paused", "interrupted"):
+                return e
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"experiment {experiment_id} still {e['status']} after "
+                                   f"{timeout:g} s")  # fmt: skip
+            time.sleep(poll_s)
+
+    def pause_experiment(self, experiment_id: str) -> dict[str, Any]:
+        """Hold it after the current trial."""
+        return self._json("POST", f"/api/experiments/{experiment_id}/pause")
+
+    def resume_experiment(self, experiment_id: str) -> dict[str, Any]:
+        """Run the rest of a paused or interrupted experiment."""
+        return self._json("POST", f"/api/experiments/{experiment_id}/resume")
+
+    def cancel_experiment(self, experiment_id: str) -> dict[str, Any]:
+        """Stop its current trial and skip the rest."""
+        return self._json("POST", f"/api/experiments/{experiment_id}/cancel")
+
+    def experiment_results(self, experiment_id: str, fmt: str = "csv") -> bytes:
+        """Its one-row-per-trial table: ``fmt`` "csv" or "parquet"."""
+        return self._request("GET", f"/api/experiments/{experiment_id}/results.{fmt}").content
 
     # -- recordings and analysis -----------------------------------------------------
     def recordings(self) -> list[dict[str, Any]]:

@@ -44,7 +44,8 @@ from .experiment_models import ExperimentCreate
 from .models import NoiseIn
 from .trials import TrialManager
 
-__all__ = ["ExperimentQueue", "ExperimentState", "EXPERIMENT_STATUSES", "FOLDER"]
+__all__ = ["ExperimentQueue", "ExperimentState", "EXPERIMENT_STATUSES", "FOLDER", "new_state",
+           "save_state", "read_state"]  # fmt: skip
 
 log = logging.getLogger("vgc.experiments")
 
@@ -163,16 +164,11 @@ class ExperimentQueue:
     # -- commands ----------------------------------------------------------------
     def submit(self, definition: ExperimentCreate) -> ExperimentState:
         """Queue an experiment (InvalidParameter before anything is queued)."""
-        experiment = definition.to_experiment(self.simulated)
-        # Stored resolved, so that a restart rebuilds the same runs whatever its backend.
-        noise = "none" if experiment.noise is None else _noise_in(experiment.noise)
-        definition = definition.model_copy(update={"noise": noise})
         with self._cv:
             eid = f"e{len(self._experiments) + 1}-{int(time.time())}"
             while eid in self._experiments:
                 eid += "x"
-            state = ExperimentState(eid, definition, experiment,
-                                    [RunRecord(run) for run in experiment.schedule()])  # fmt: skip
+            state = new_state(eid, definition, self.simulated)
             self._experiments[eid] = state
             self._save(state)
             self._cv.notify_all()
@@ -320,19 +316,7 @@ class ExperimentQueue:
 
     # -- persistence ----------------------------------------------------------------
     def _save(self, state: ExperimentState) -> None:
-        """Write the experiment's file atomically (a crash leaves the old or the new)."""
-        try:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            target = self.folder / f"{state.id}.json"
-            tmp = target.with_suffix(".json.tmp")
-            with open(tmp, "wb") as f:
-                f.write(json.dumps(state.to_file(), indent=1).encode())
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, target)
-        except OSError as err:
-            log.error("experiment %s could not be saved: %s", state.id, err)
-            state.message = f"not saved to disk ({err.strerror}): it will not survive a restart"
+        save_state(self.folder, state)
 
     def _load(self) -> None:
         """Experiments from an earlier run of the server; unfinished ones interrupted."""
@@ -342,7 +326,7 @@ class ExperimentQueue:
             return
         for file in files:
             try:
-                state = _state_from_file(file)
+                state = read_state(file)
             except (OSError, ValueError, KeyError, TypeError, AttributeError, VgcError) as err:
                 log.warning("experiment file %s skipped: %s", file.name, err)
                 self.skipped.append(f"{file.name}: {err}")
@@ -356,6 +340,35 @@ class ExperimentQueue:
                                  f"({state.experiment.runs - state.done} runs)")  # fmt: skip
                 self._save(state)
             self._experiments[state.id] = state
+
+
+def new_state(eid: str, definition: ExperimentCreate, simulated: bool) -> ExperimentState:
+    """A new experiment with every run pending (InvalidParameter on a bad definition).
+    Its noise is stored resolved, so that a restart rebuilds the same runs whatever
+    backend it has."""
+    experiment = definition.to_experiment(simulated)
+    noise = "none" if experiment.noise is None else _noise_in(experiment.noise)
+    definition = definition.model_copy(update={"noise": noise})
+    return ExperimentState(eid, definition, experiment,
+                           [RunRecord(run) for run in experiment.schedule()])  # fmt: skip
+
+
+def save_state(folder: Path, state: ExperimentState) -> None:
+    """Write ``folder/<id>.json`` atomically (temporary file, fsync, rename: a crash
+    leaves the old file or the new one). A failure is logged and put in the
+    experiment's message, never raised: the runs go on."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        target = folder / f"{state.id}.json"
+        tmp = target.with_suffix(".json.tmp")
+        with open(tmp, "wb") as f:
+            f.write(json.dumps(state.to_file(), indent=1).encode())
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, target)
+    except OSError as err:
+        log.error("experiment %s could not be saved: %s", state.id, err)
+        state.message = f"not saved to disk ({err.strerror}): it will not survive a restart"
 
 
 def _to_rerun(rec: RunRecord) -> bool:
@@ -386,7 +399,8 @@ def _read_own_file(file: Path) -> bytes:
     return data
 
 
-def _state_from_file(file: Path) -> ExperimentState:
+def read_state(file: Path) -> ExperimentState:
+    """An experiment file as written by ``save_state`` (ValueError and friends if not)."""
     raw = json.loads(_read_own_file(file))
     if not isinstance(raw, dict):
         raise ValueError("not a JSON object")

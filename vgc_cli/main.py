@@ -11,7 +11,17 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import sys  # noqa: E402
 
-from . import compare, recordings, reproduce, rig, run, sensitivity, serve, tune  # noqa: E402
+from . import (  # noqa: E402
+    compare,
+    experiment,
+    recordings,
+    reproduce,
+    rig,
+    run,
+    sensitivity,
+    serve,
+    tune,
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -36,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     rig.register(sub)
     tune.register(sub)
     reproduce.register(sub)
+    experiment.register(sub)
     return parser
 
 

@@ -218,8 +218,26 @@ class RunRecord:
 
 
 def scores_of(result_dict: dict[str, object]) -> dict[str, float | None]:
-    """The scores a run keeps, from a trial result's dict."""
-    return {k: _num(result_dict.get(k)) for k in (*METRICS, "max_error_m")}
+    """The scores a run keeps, from a trial result's dict: the metrics, the max error,
+    and the mean kp and kd over the trial (how stiff the servo was)."""
+    scores = {k: _num(result_dict.get(k)) for k in (*METRICS, "max_error_m")}
+    for gain in ("kp", "kd"):
+        stats = result_dict.get(gain)
+        scores[f"{gain}_mean"] = _num(stats.get("mean")) if isinstance(stats, dict) else None
+    return scores
+
+
+STIFFNESS_RATIO = 1.5
+"""A VG/PID pair whose mean kp differ by more than this factor gets a caveat."""
+
+
+def _kp_ratio(a_recs, b_recs) -> float | None:
+    """Mean kp of B's completed runs over A's (None if either has none)."""
+    a = [r.score("kp_mean") for r in a_recs if r.score("kp_mean") is not None]
+    b = [r.score("kp_mean") for r in b_recs if r.score("kp_mean") is not None]
+    if not a or not b or np.mean(a) <= 0:
+        return None
+    return float(np.mean(b) / np.mean(a))
 
 
 def _num(value: object) -> float | None:
@@ -260,6 +278,7 @@ def summarize(experiment: Experiment, records: list[RunRecord]) -> dict[str, obj
             )  # fmt: skip
             entry[m] = {**red.to_dict(), "verdict": red.sentence("PID", "VG")}
         entry["verdict"] = entry["mean_S"]["verdict"]
+        entry["kp_ratio"] = _kp_ratio(ra.values(), rb.values())
         comparisons.append(entry)
     done = sum(r.done for r in records)
     warnings = [
@@ -268,5 +287,13 @@ def summarize(experiment: Experiment, records: list[RunRecord]) -> dict[str, obj
         "without noise is deterministic; give the experiment noise)"
         for c in conditions if c["mean_S"]["n"] >= 2 and c["mean_S"]["sd"] == 0.0
     ]  # fmt: skip
+    for p in comparisons:
+        ratio = p["kp_ratio"]
+        if ratio is not None and not 1 / STIFFNESS_RATIO <= ratio <= STIFFNESS_RATIO:
+            warnings.append(
+                f"{p['b_label']}'s kp averaged {ratio:.2g} x {p['a_label']}'s: part of this "
+                "difference is stiffness, not the variation of VG's gains (the paper's Table 2 "
+                "gains do this); the 'matched' gain preset compares like with like"
+            )
     return {"runs": experiment.runs, "done": done, "conditions": conditions,
             "comparisons": comparisons, "warnings": warnings}  # fmt: skip

@@ -17,13 +17,13 @@ from pathlib import Path
 
 from .backends.base import Backend
 from .controllers import Controller
-from .errors import UnreachablePath
+from .errors import InvalidParameter, UnreachablePath
 from .loop import ControlLoop, Subscriber, TrialResult
 from .paths import Path as DesiredPath
 from .planning import Limits, TrialPlan, plan_trial
 from .spec import TrialSpec
 
-__all__ = ["TrialRun", "wire_trial", "run_trial", "run_spec", "plan_spec"]
+__all__ = ["TrialRun", "wire_trial", "run_trial", "run_spec", "plan_spec", "use_spec_noise"]
 
 
 class TrialRun:
@@ -118,6 +118,20 @@ def run_trial(
     return trial.run()
 
 
+def use_spec_noise(backend: Backend, spec: TrialSpec) -> None:
+    """Give the simulator the spec's noise (or its plant's own, when the spec has none);
+    a spec with noise on any other backend is refused before anything moves."""
+    use_noise = getattr(backend, "use_noise", None)
+    if use_noise is None:
+        if spec.noise is not None:
+            raise InvalidParameter(
+                "noise", spec.noise.to_dict(),
+                f"only on the simulation backend (this one is {backend.name})",
+            )  # fmt: skip
+        return
+    use_noise(spec.noise)
+
+
 def plan_spec(backend: Backend, spec: TrialSpec, limits: Limits = Limits()) -> TrialPlan:
     """The plan of ``spec`` on ``backend``'s geometry (UnreachablePath if it cannot be)."""
     return plan_trial(backend.geometry, spec.build_path(), spec.rate_hz, spec.duration, limits)
@@ -131,10 +145,13 @@ def run_spec(
     subscribers: Iterable[Subscriber] = (),
     realtime: bool = False,
     recordings: Path | str | None = None,
+    labels: Mapping[str, str] | None = None,
 ) -> TrialResult:
     """``run_trial`` for a ``TrialSpec``: the controller is built on the plan, so VG
-    gains matched to a PID use the plan's mean |Lambda| (``TrialSpec``)."""
+    gains matched to a PID use the plan's mean |Lambda| (``TrialSpec``). ``labels``
+    go into the recording (an experiment's id and condition)."""
     path = spec.build_path()
+    use_spec_noise(backend, spec)
     try:
         plan = plan_spec(backend, spec, limits)
     except UnreachablePath as refusal:
@@ -142,7 +159,7 @@ def run_spec(
                                     backend.name, spec.rate_hz)  # fmt: skip
     controller = spec.build_controller(backend.geometry, plan)
     trial = wire_trial(backend, plan, controller, realtime=realtime, recordings=recordings,
-                       subscribers=subscribers)  # fmt: skip
+                       subscribers=subscribers, labels=labels)  # fmt: skip
     return trial.run()
 
 

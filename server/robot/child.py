@@ -33,9 +33,9 @@ import numpy as np
 from vgc_core import ControlLoop
 from vgc_core.backends.base import Backend
 from vgc_core.backends.select import make_backend
-from vgc_core.errors import InvalidParameter, VgcError
+from vgc_core.errors import VgcError
 from vgc_core.spec import TrialSpec
-from vgc_core.trial import TrialRun, plan_spec, wire_trial
+from vgc_core.trial import TrialRun, plan_spec, use_spec_noise, wire_trial
 
 from ..realtime import Scheduling, name_process
 from ..settings import Settings
@@ -168,14 +168,7 @@ class _TrialRun:
 
     def _prepare(self) -> TrialRun:
         spec = self.command.spec
-        use_noise = getattr(self.backend, "use_noise", None)
-        if use_noise is None and spec.noise is not None:
-            raise InvalidParameter(
-                "noise", spec.noise.to_dict(),
-                f"only on the simulation backend (this server drives {self.backend.name})",
-            )  # fmt: skip
-        if use_noise is not None:
-            use_noise(spec.noise)  # None puts the plant's own back
+        use_spec_noise(self.backend, spec)
         plan = plan_spec(self.backend, spec)
         controller = spec.build_controller(self.backend.geometry, plan)
         recordings = self.settings.recordings if self.command.record else None

@@ -10,7 +10,14 @@ import pytest
 
 from vgc_core import CirclePath, Controller, InvalidParameter, Simulator, run_trial
 from vgc_core.defaults import paper_gains
-from vgc_core.experiment import Condition, Experiment, RunRecord, repeat_seed, summarize
+from vgc_core.experiment import (
+    Condition,
+    Experiment,
+    RunRecord,
+    repeat_seed,
+    scores_of,
+    summarize,
+)
 from vgc_core.plants import TYPICAL_NOISE, DirectDrive, Noise
 from vgc_core.spec import TrialSpec
 
@@ -176,3 +183,24 @@ def test_a_trial_s_noise_replaces_the_plant_s_and_its_seed_makes_repeats_differ(
     quiet, sim = mean_s(None)
     assert s1 == s1_again and s1 != s2 and quiet not in (s1, s2)
     assert sim.describe()["plant"]["disturbance_n"] == 0.0
+
+
+def test_a_pair_whose_stiffness_differs_gets_a_caveat():
+    exp = Experiment("e", _conditions()[:2], repeats=3)
+    recs = _records(exp, lambda r: 1.0 + 0.01 * r.repeat - 0.5 * r.condition)
+    for r in recs:
+        r.scores["kp_mean"] = 180.0 if r.run.condition == 0 else 1800.0
+    summary = summarize(exp, recs)
+    assert summary["comparisons"][0]["kp_ratio"] == pytest.approx(10.0)
+    assert any("kp averaged 10 x" in w and "matched" in w for w in summary["warnings"])
+    for r in recs:
+        r.scores["kp_mean"] = 180.0 if r.run.condition == 0 else 200.0
+    assert summarize(exp, recs)["warnings"] == []
+
+
+def test_scores_keep_the_mean_gains():
+    scores = scores_of(
+        {"mean_S": 1e-8, "mean_S_osc": None, "rms_error_m": 1e-3, "max_error_m": 2e-3,
+         "kp": {"min": 1.0, "max": 3.0, "mean": 2.0}, "kd": None})  # fmt: skip
+    assert scores == {"mean_S": 1e-8, "mean_S_osc": None, "rms_error_m": 1e-3,
+                      "max_error_m": 2e-3, "kp_mean": 2.0, "kd_mean": None}  # fmt: skip

@@ -233,3 +233,57 @@ def test_a_sigkill_mid_experiment_leaves_it_interrupted_and_resume_completes_it(
                 assert {x["index"]: x for x in done["trials"]}[i]["trial_id"] == t["trial_id"]
     finally:
         stop_server(s)
+
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
+
+
+def test_the_client_and_the_example_run_an_experiment_to_its_verdicts(server):
+    from server.client import Lab, LabError
+
+    with Lab(server.url) as lab:
+        e = lab.experiment("client", grid=FAST, repeats=3, seed=5)
+        assert e["status"] in ("queued", "running") and e["runs"] == 6
+        done = lab.wait(e["id"], timeout=120)  # an experiment's id: waits for it
+        assert done["status"] == "completed" and len(done["summary"]["comparisons"]) == 1
+        rows = lab.experiment_results(e["id"]).decode().splitlines()
+        assert len(rows) == 7 and rows[0].startswith("run,repeat,condition,label")
+        with pytest.raises(LabError) as err:
+            lab.resume_experiment(e["id"])
+        assert err.value.code == "experiment_conflict" and err.value.status == 409
+    out = __import__("subprocess").run(
+        [__import__("sys").executable, str(ROOT / "examples" / "experiment_verdicts.py"),
+         "--url", server.url, "--duration", "1.0", "--repeats", "3"],
+        capture_output=True, text=True, timeout=300, cwd=ROOT,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert [line.split()[0:3] for line in lines[:4]] == [
+        ["PID", "circle", "matched"], ["VG", "circle", "matched"],
+        ["PID", "line", "matched"], ["VG", "line", "matched"]]  # fmt: skip
+    assert all(" n=3 " in line and "mean S -" not in line for line in lines[:4])
+    verdicts = lines[4:6]
+    assert verdicts[0].startswith("VG circle matched vs PID circle matched: ")
+    assert verdicts[1].startswith("VG line matched vs PID line matched: ")
+    for v in verdicts:
+        assert any(w in v for w in ("VG lower: ", "VG higher: ", "no difference resolved"))
+
+
+def test_vgc_experiment_run_on_a_server_follows_it_and_reports(server, tmp_path):
+    import subprocess
+    import sys
+
+    f = tmp_path / "exp.json"
+    f.write_text(json.dumps({"name": "cli", "grid": FAST, "repeats": 3}))
+    out = subprocess.run([sys.executable, "-m", "vgc_cli", "experiment", "run", str(f),
+                          "--server", server.url, "--json"],
+                         capture_output=True, text=True, timeout=300, cwd=ROOT)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    e = json.loads(out.stdout)
+    assert e["status"] == "completed" and e["summary"]["done"] == 6
+    report = subprocess.run([sys.executable, "-m", "vgc_cli", "experiment", "report", e["id"],
+                             "--server", server.url], capture_output=True, text=True,
+                            timeout=120, cwd=ROOT)  # fmt: skip
+    assert report.returncode == 0, report.stderr
+    assert "VG step paper vs PID step paper:" in report.stdout
+    assert "per condition (mean [95 % CI]" in report.stdout
