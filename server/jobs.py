@@ -93,6 +93,14 @@ def parse_experiment(body: bytes) -> ExperimentCreate:
     return parse_body(ExperimentCreate, body)
 
 
+def experiment_figure(name: str, summary: dict) -> bytes:
+    """The condition means with their 95 % intervals (PNG), as `vgc experiment report
+    --figure` draws them."""
+    from vgc_core.experiment_report import report_figure_png
+
+    return report_figure_png(name, summary)
+
+
 def plan_preview(geometry: Geometry, body: bytes) -> bytes:
     """The desired tip path (at most PREVIEW_POINTS points), its length and duration,
     for POST /api/plan's body (a TrialCreate)."""

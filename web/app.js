@@ -5,6 +5,7 @@ import { RunView } from "./run.js";
 import { RecordingsView } from "./recordings.js";
 import { ReplayControl } from "./replay.js";
 import { CompareView } from "./compare.js";
+import { ExperimentsView } from "./experiments.js";
 
 const $ = (id) => document.getElementById(id);
 
@@ -76,7 +77,7 @@ function selectTab(name) {
   for (const btn of document.querySelectorAll(".tabs button")) {
     btn.setAttribute("aria-selected", String(btn.dataset.tab === name));
   }
-  for (const panel of ["run", "recordings", "compare"]) {
+  for (const panel of ["run", "recordings", "compare", "experiments"]) {
     $(`panel-${panel}`).hidden = panel !== name;
   }
   document.querySelector(".layout").classList.toggle("wide-side", name !== "run");
@@ -145,6 +146,7 @@ async function main() {
   ui.runView = new RunView(ui);
   ui.recordingsView = new RecordingsView(ui, replay);
   ui.compareView = new CompareView(ui, replay);
+  ui.experimentsView = new ExperimentsView(ui);
   showRobotState();
   connectTelemetry();
   selectTab("run");

@@ -12,6 +12,8 @@ import asyncio
 from fastapi import APIRouter, Request
 from fastapi.responses import Response
 
+from vgc_core.experiment import summarize
+
 from .. import jobs
 from ..errors import ErrorBody
 from ..experiment_models import ExperimentCreate
@@ -91,6 +93,17 @@ def resume(experiment_id: str, request: Request) -> Response:
 def cancel(experiment_id: str, request: Request) -> Response:
     """Stop the current trial (its recording is kept) and skip the rest."""
     return _json(_queue(request).cancel(experiment_id).to_public())
+
+
+@router.get("/{experiment_id}/figure.png", response_class=Response,
+            responses={**_ERRORS, 200: {"content": {"image/png": {}}}})  # fmt: skip
+async def figure(experiment_id: str, request: Request) -> Response:
+    """Each condition's mean S, S_osc and RMS error with its 95 % interval, the verdicts
+    in the title (drawn in a worker process)."""
+    state = _queue(request).get(experiment_id)
+    summary = summarize(state.experiment, list(state.records))
+    body = await request.app.state.work.run(jobs.experiment_figure, state.experiment.name, summary)
+    return Response(body, media_type="image/png", headers={"Cache-Control": "no-store"})
 
 
 _TABLE = {**_ERRORS, 200: {"content": {"text/csv": {}, "application/vnd.apache.parquet": {}}}}

@@ -19,6 +19,7 @@ import pytest
 
 from tests.browser import CHROMIUM, CHROMIUM_ARGS
 from tests.server.conftest import Server, start_server, stop_server, wait_status
+from tests.waiting import wait_until
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts"
@@ -392,6 +393,52 @@ def test_the_table_sorts_filters_and_deletes_only_after_confirmation(browser_pag
     row.locator('[data-act="delete"]').click()
     row.wait_for(state="detached")
     assert not (lab.recordings / victim).exists()
+
+
+def test_an_experiment_is_built_previewed_run_and_judged_from_its_tab(browser_page, lab):
+    page = browser_page
+    page.click("#tab-experiments")
+    page.fill("#exp-name", "dashboard grid")
+    for value in ("line", "circle"):
+        page.uncheck(f'#exp-form input[name="exp-path"][value="{value}"]')
+    page.check('#exp-form input[name="exp-path"][value="step"]')
+    page.fill("#exp-duration", "0.5")
+    page.fill("#exp-repeats", "3")
+    wait_text(page, "#exp-preview", r"^6 trials \(2 conditions × 3 repeats\).*1 PID/VG comparison")
+    page.fill("#exp-repeats", "0")  # a bad value: the server's sentence, and no start
+    wait_text(page, "#exp-preview", "(?i)^repeats = 0 is not allowed")
+    assert page.locator("#exp-start").is_disabled()
+    page.fill("#exp-repeats", "3")
+    wait_text(page, "#exp-preview", "^6 trials")
+    page.click("#exp-start")
+    wait_text(page, "#exp-status", "running|completed", 30)
+    shot(page, "experiment-running")
+    wait_text(page, "#exp-status", "completed", 120)
+    wait_text(page, "#exp-progress-text", "^6 of 6 trials")
+    rows = page.locator("#exp-table tbody tr")
+    assert rows.count() == 2
+    assert rows.nth(0).locator("td").nth(0).inner_text() == "PID step matched"
+    assert re.fullmatch(r"3", rows.nth(1).locator("td").nth(1).inner_text())
+    cell = rows.nth(0).locator("td").nth(2).inner_text()
+    shown = [float(x) for x in re.findall(r"[-\d.]+e[-+]?\d+|[-\d.]+", cell)]
+    stat = api(lab).get("/api/experiments").json()[-1]["id"]
+    stat = api(lab).get(f"/api/experiments/{stat}").json()["summary"]["conditions"][0]["mean_S"]
+    assert shown == pytest.approx([stat["mean"], *stat["ci95"]], rel=5e-3)  # mean [low, high]
+    verdict = page.locator("#exp-verdicts li").inner_text()
+    assert verdict.startswith("VG step matched vs PID step matched: ")
+    assert re.search(r"VG lower|VG higher|no difference resolved", verdict)
+    wait_until(lambda: page.eval_on_selector("#exp-figure", "img => img.naturalWidth") > 0, 30,
+               "the experiment's figure loading")  # fmt: skip
+    e = api(lab).get("/api/experiments").json()[-1]
+    assert page.get_attribute("#exp-csv", "href") == f"/api/experiments/{e['id']}/results.csv"
+    assert e["status"] == "completed" and e["name"] == "dashboard grid"
+    page.locator("#exp-figure").scroll_into_view_if_needed()
+    shot(page, "experiment-done")
+    assert page.locator("#exp-resume").is_disabled() and page.locator("#exp-pause").is_disabled()
+    # It opens again from the list of past experiments.
+    page.select_option("#exp-list", "")
+    page.select_option("#exp-list", e["id"])
+    wait_text(page, "#exp-title", re.escape(e["id"]))
 
 
 def test_no_console_errors_and_the_layout_holds_at_1920(browser_page):
