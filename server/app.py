@@ -16,12 +16,13 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 
 import vgc_core
+from vgc_core.recording.index import RecordingIndex
 
 from . import errors
 from .docs import document_bodies, mount_docs
 from .experiment_models import ExperimentCreate
 from .experiments import ExperimentQueue
-from .models import TrialCreate
+from .models import RecordingPatch, TrialCreate
 from .routers import (
     analysis,
     experiments,
@@ -90,13 +91,14 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.manager = TrialManager(settings, app.state.hub)
     app.state.experiments = ExperimentQueue(app.state.manager, settings.recordings,
                                             simulated=settings.backend == "sim")  # fmt: skip
+    app.state.index = RecordingIndex(settings.recordings)
     app.state.work = WorkPool()
     app.state.scene = None
     errors.install(app)
     for module in (health, trials, experiments, paths, recordings, replay, analysis, telemetry,
                    viser):  # fmt: skip
         app.include_router(module.router)
-    document_bodies(app, [TrialCreate, ExperimentCreate])
+    document_bodies(app, [TrialCreate, ExperimentCreate, RecordingPatch])
     mount_docs(app)
     mount_dashboard(app)
     policy = AccessPolicy.build(settings.host, settings.port, settings.allowed_hosts,

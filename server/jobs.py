@@ -31,7 +31,7 @@ from vgc_core.spec import TrialSpec
 
 from .errors import InvalidRequest, validation_message
 from .experiment_models import ExperimentCreate
-from .models import TrialCreate
+from .models import RecordingPatch, TrialCreate
 
 __all__ = [
     "plan_preview", "parse_trial", "parse_csv", "sensitivity", "workspace", "compare",
@@ -86,6 +86,11 @@ def parse_trial(body: bytes) -> tuple[TrialSpec, bool]:
     """POST /api/trials's body as (the core's TrialSpec, whether to record it)."""
     create = parse_body(TrialCreate, body)
     return create.to_spec(), create.record
+
+
+def parse_recording_patch(body: bytes) -> RecordingPatch:
+    """PATCH /api/recordings/{name}'s body (notes and tags)."""
+    return parse_body(RecordingPatch, body)
 
 
 def parse_experiment(body: bytes) -> ExperimentCreate:

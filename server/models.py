@@ -194,6 +194,19 @@ class RecordingPublic(BaseModel):
     steps: int | None
     size_bytes: int
     problem: str | None
+    experiment: str | None = None
+    """The experiment it belongs to, if any."""
+    condition: str | None = None
+    """Its condition's label in that experiment."""
+    notes: str = ""
+    tags: list[str] = []
+
+
+class RecordingPatch(_Strict):
+    """A recording's notes and tags (leave one out to keep it)."""
+
+    notes: str | None = Field(None, max_length=10_000)
+    tags: list[str] | None = Field(None, max_length=20, description="1-40 characters each")
 
 
 class RobotPublic(BaseModel):

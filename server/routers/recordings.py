@@ -9,19 +9,23 @@ never the recording the running trial is still writing (409).
 
 from __future__ import annotations
 
-from typing import Annotated
+import asyncio
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 
 from vgc_core.errors import RecordingWriteError, UnknownRecording
-from vgc_core.recording import Recording, list_recordings, resolve_recording
+from vgc_core.recording import Recording, resolve_recording
+from vgc_core.recording.index import SORT_KEYS
+from vgc_core.recording.index import Query as IndexQuery
 from vgc_core.recording.names import open_recording_file
 
 from .. import jobs
 from ..errors import ErrorBody, TrialConflict
-from ..models import RecordingPublic
+from ..models import RecordingPatch, RecordingPublic, json_body
 from ..snapshot import Snapshot, snapshot_response
+from .trials import _json
 
 router = APIRouter(prefix="/api/recordings", tags=["recordings"])
 _404 = {404: {"model": ErrorBody, "description": "no such recording, or an unsafe name"},
@@ -50,10 +54,43 @@ def _folder(request: Request):
 
 
 @router.get("", response_model=list[RecordingPublic])
-def recordings(request: Request) -> list[dict[str, object]]:
-    """Every entry of the recordings folder with its summary, newest first; entries
-    that cannot be read are listed as 'unreadable' with the problem."""
-    return [_public(s) for s in list_recordings(_folder(request))]
+def recordings(
+    request: Request,
+    path: Annotated[str | None, Query(max_length=40, description="path kind")] = None,
+    controller: Annotated[str | None, Query(max_length=10)] = None,
+    status: Annotated[str | None, Query(max_length=20)] = None,
+    tag: Annotated[str | None, Query(max_length=40)] = None,
+    experiment: Annotated[str | None, Query(max_length=100)] = None,
+    q: Annotated[str | None, Query(max_length=200, description="in name, notes, condition")] = None,
+    sort: Annotated[str, Query(description="one of " + ", ".join(SORT_KEYS))] = "start_time",
+    order: Annotated[Literal["asc", "desc"], Query()] = "desc",
+    limit: Annotated[int | None, Query(ge=1, le=100_000)] = None,
+    offset: Annotated[int, Query(ge=0)] = 0,
+) -> Response:
+    """Every entry of the recordings folder with its summary, notes and tags, newest
+    first (or as sorted), through the recordings index; entries that cannot be read are
+    listed as 'unreadable' with the problem. Filters combine (AND)."""
+    query = IndexQuery(path_kind=path, controller=controller, status=status, tag=tag,
+                       experiment=experiment, text=q, sort=sort, descending=order == "desc",
+                       limit=limit, offset=offset)  # fmt: skip
+    return _json(request.app.state.index.query(query))
+
+
+@router.get("/tags")
+def tags(request: Request) -> list[dict[str, object]]:
+    """Every tag in use, with how many recordings carry it (most used first)."""
+    return [{"tag": t, "count": n} for t, n in request.app.state.index.all_tags()]
+
+
+@router.patch("/{name}", response_model=RecordingPublic, openapi_extra=json_body(RecordingPatch),
+              responses={**_404, 401: {"model": ErrorBody}})  # fmt: skip
+async def annotate(name: str, request: Request) -> Response:
+    """Set a recording's ``notes`` and/or ``tags`` (one left out is kept). Kept in
+    ``notes/<name>.json`` beside the recordings, so they survive a rebuilt index."""
+    state = request.app.state
+    patch = await jobs.run_parse(state.work, jobs.parse_recording_patch, await request.body())
+    row = await asyncio.to_thread(state.index.annotate, name, patch.notes, patch.tags)
+    return _json(row)
 
 
 @router.get("/{name}", responses=_404)
@@ -125,3 +162,4 @@ def delete(name: str, request: Request) -> None:
         raise UnknownRecording(f"no recording named {name!r}") from None
     except OSError as err:
         raise RecordingWriteError(f"cannot delete {name}: {err.strerror}") from None
+    request.app.state.index.forget(path.name)

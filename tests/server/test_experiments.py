@@ -60,7 +60,10 @@ def test_a_grid_runs_to_a_summary_with_intervals_and_verdicts(server):
             low, high = cond["mean_S"]["ci95"]
             assert cond["mean_S"]["n"] == 3 and low < cond["mean_S"]["mean"] < high
             assert cond["rms_error_m"]["n"] == 3 and cond["mean_S_osc"]["n"] == 3
-        assert summary["warnings"] == []  # the default noise makes repeats differ
+        # The default noise makes repeats differ (no zero-width interval); Table 2's VG
+        # gains are stiffer than its PID's, which the summary says for both paths.
+        assert not any("zero width" in w for w in summary["warnings"])
+        assert len([w for w in summary["warnings"] if "stiffness" in w]) == 2
         verdicts = {(x["a_label"], x["b_label"]): x["verdict"] for x in summary["comparisons"]}
         assert set(verdicts) == {("PID circle paper", "VG circle paper"),
                                  ("PID line paper", "VG line paper")}  # fmt: skip

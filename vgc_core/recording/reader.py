@@ -98,6 +98,10 @@ class RecordingSummary:
     size_bytes: int
     problem: str | None = None
     """For incomplete, damaged or unreadable files: what was found."""
+    experiment: str | None = None
+    """The experiment it belongs to (its ``labels`` record), if any."""
+    condition: str | None = None
+    """Its condition's label in that experiment."""
 
     def to_dict(self) -> dict[str, object]:
         return dict(self.__dict__)
@@ -451,6 +455,8 @@ class Recording:
             steps=end.steps if end else None,
             size_bytes=self.size_bytes,
             problem="; ".join(self.problems) if self.problems else None,
+            experiment=self.labels.get("experiment"),
+            condition=self.labels.get("condition"),
         )
 
     def attachment(self, name: str) -> bytes | None:
