@@ -49,7 +49,16 @@ export async function api(method, path, body, { timeoutMs } = {}) {
     throw new ApiError(0, "network", "The server cannot be reached: is vgc serve running?");
   }
   if (response.status === 204) return null;
-  const text = await response.text();
+  let text;
+  try {
+    text = await response.text();
+  } catch (err) {
+    // The timeout can also fire while the body is still arriving (a loaded machine).
+    if (signal?.aborted) {
+      throw new ApiError(0, "timeout", `No complete answer from the server within ${timeoutMs} ms.`);
+    }
+    throw new ApiError(0, "network", "The connection broke before the answer was complete.");
+  }
   let data = null;
   try {
     data = text ? JSON.parse(text) : null;

@@ -1,6 +1,7 @@
 // The Recordings view: a sortable, filterable table of every recording; replay one in
 // the 3-D scene with its signals plotted under a cursor that follows the timeline;
-// download; delete (with confirmation); tick two to compare.
+// notes and tags edited in place (kept by the server beside the files) and a tag
+// filter; download; delete (with confirmation); tick two to compare.
 import { api } from "./api.js";
 import { esc } from "./html.js";
 import { PlotGroup } from "./plots.js";
@@ -28,7 +29,8 @@ export class RecordingsView {
       kp: plot("kp", "V/m", "#e8710a"),
       kd: plot("kd", "V·s/m", "#16a34a"),
     };
-    for (const id of ["rec-search", "rec-path", "rec-controller", "rec-status"]) {
+    this.editing = null; // the name whose notes and tags are being edited
+    for (const id of ["rec-search", "rec-path", "rec-controller", "rec-status", "rec-tag"]) {
       $(id).addEventListener("input", () => this.render());
     }
     for (const th of document.querySelectorAll("#rec-table th[data-key]")) {
@@ -65,6 +67,7 @@ export class RecordingsView {
     for (const name of [...this.ticked]) if (!this.rows.some((r) => r.name === name)) this.ticked.delete(name);
     this.fillFilter("rec-path", "any path", this.rows.map((r) => r.path_kind));
     this.fillFilter("rec-status", "any status", this.rows.map((r) => r.status));
+    this.fillFilter("rec-tag", "any tag", this.rows.flatMap((r) => r.tags || []));
     this.render();
     this.ui.compareView?.setRecordings(this.rows);
   }
@@ -90,10 +93,13 @@ export class RecordingsView {
     const path = $("rec-path").value;
     const ctrl = $("rec-controller").value;
     const status = $("rec-status").value;
+    const tag = $("rec-tag").value;
     const { key, dir } = this.sort;
+    const text = (r) => `${r.name}\n${r.notes || ""}\n${r.condition || ""}`.toLowerCase();
     return this.rows
-      .filter((r) => (!q || r.name.toLowerCase().includes(q)) && (!path || r.path_kind === path)
-        && (!ctrl || r.controller === ctrl) && (!status || r.status === status))
+      .filter((r) => (!q || text(r).includes(q)) && (!path || r.path_kind === path)
+        && (!ctrl || r.controller === ctrl) && (!status || r.status === status)
+        && (!tag || (r.tags || []).includes(tag)))
       .sort((a, b) => {
         const x = a[key], y = b[key];
         if (x == null && y == null) return 0;
@@ -114,7 +120,8 @@ export class RecordingsView {
       if (incomplete) tr.classList.add("incomplete");
       if (this.ticked.has(r.name)) tr.classList.add("selected");
       const started = new Date(r.start_time);
-      tr.title = `${r.name}\nstarted ${started.toLocaleString()}` + (r.problem ? `\n⚠ ${r.problem}` : "");
+      tr.title = `${r.name}\nstarted ${started.toLocaleString()}` + (r.problem ? `\n⚠ ${r.problem}` : "")
+        + (r.condition ? `\nexperiment ${r.experiment}: ${r.condition}` : "") + (r.notes ? `\nnotes: ${r.notes}` : "");
       tr.innerHTML = `
         <td><input type="checkbox" aria-label="tick ${esc(r.name)} to compare" ${this.ticked.has(r.name) ? "checked" : ""}> ${stamp(started)}</td>
         <td>${esc(r.path_kind)}</td>
@@ -122,7 +129,9 @@ export class RecordingsView {
         <td class="num">${r.duration_s == null ? "–" : r.duration_s.toFixed(2)}</td>
         <td class="num">${fmtS(r.mean_S)}</td>
         <td>${esc(r.status)}${r.problem ? " ⚠" : ""}</td>
+        <td class="tags">${(r.tags || []).map((t) => `<span class="tag">${esc(t)}</span>`).join("")}${r.notes ? '<span class="has-notes" title="has notes">✎</span>' : ""}</td>
         <td class="actions">
+          <button type="button" data-act="edit" title="notes and tags" aria-label="notes and tags of ${esc(r.name)}">✎</button>
           <button type="button" data-act="replay" title="replay in the 3-D scene" aria-label="replay ${esc(r.name)}">${this.replaying === r.name ? "▶ on" : "▶"}</button>
           <a class="button" href="/api/recordings/${encodeURIComponent(r.name)}/download" download title="download the MCAP file (opens in Foxglove)" aria-label="download ${esc(r.name)}">⤓</a>
           <button type="button" class="danger" data-act="delete" title="delete this recording" aria-label="delete ${esc(r.name)}">✕</button>
@@ -130,10 +139,50 @@ export class RecordingsView {
       tr.querySelector("input").addEventListener("change", (e) => this.tick(r.name, e.target.checked));
       tr.querySelector('[data-act="replay"]').addEventListener("click", () => this.play(r.name));
       tr.querySelector('[data-act="delete"]').addEventListener("click", () => this.remove(r.name));
+      tr.querySelector('[data-act="edit"]').addEventListener("click", () => {
+        this.editing = this.editing === r.name ? null : r.name;
+        this.render();
+      });
       body.appendChild(tr);
+      if (this.editing === r.name) body.appendChild(this.editor(r));
     }
     $("rec-count").textContent = `${rows.length} of ${this.rows.length} recordings shown; ⚠ marks an incomplete or damaged file.`;
     $("rec-compare").disabled = this.ticked.size !== 2;
+  }
+
+  /** The row under a recording that edits its notes and tags. */
+  editor(r) {
+    const tr = document.createElement("tr");
+    tr.className = "editor";
+    tr.innerHTML = `<td colspan="8">
+      <label for="rec-notes-edit">Notes</label>
+      <textarea id="rec-notes-edit" rows="2" maxlength="10000">${esc(r.notes || "")}</textarea>
+      <label for="rec-tags-edit">Tags (comma-separated)</label>
+      <input id="rec-tags-edit" type="text" value="${esc((r.tags || []).join(", "))}">
+      <div class="buttons"><button type="button" class="primary" id="rec-edit-save">Save</button>
+      <button type="button" id="rec-edit-cancel">Cancel</button></div></td>`;
+    tr.querySelector("#rec-edit-cancel").addEventListener("click", () => {
+      this.editing = null;
+      this.render();
+    });
+    tr.querySelector("#rec-edit-save").addEventListener("click", () => this.save(r.name));
+    return tr;
+  }
+
+  async save(name) {
+    const notes = $("rec-notes-edit").value;
+    const tags = $("rec-tags-edit").value.split(",").map((t) => t.trim()).filter((t) => t);
+    try {
+      const row = await api("PATCH", `/api/recordings/${encodeURIComponent(name)}`, { notes, tags });
+      const i = this.rows.findIndex((x) => x.name === name);
+      if (i >= 0) this.rows[i] = { ...this.rows[i], notes: row.notes, tags: row.tags };
+      this.editing = null;
+      this.fillFilter("rec-tag", "any tag", this.rows.flatMap((x) => x.tags || []));
+      this.render();
+      this.ui.notify(`Saved the notes and tags of ${name}.`, "info");
+    } catch (err) {
+      this.ui.fail(err);
+    }
   }
 
   tick(name, on) {

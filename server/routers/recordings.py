@@ -73,7 +73,7 @@ def recordings(
     query = IndexQuery(path_kind=path, controller=controller, status=status, tag=tag,
                        experiment=experiment, text=q, sort=sort, descending=order == "desc",
                        limit=limit, offset=offset)  # fmt: skip
-    return _json(request.app.state.index.query(query))
+    return Response(request.app.state.index.query_json(query), media_type="application/json")
 
 
 @router.get("/tags")

@@ -441,6 +441,37 @@ def test_an_experiment_is_built_previewed_run_and_judged_from_its_tab(browser_pa
     wait_text(page, "#exp-title", re.escape(e["id"]))
 
 
+def test_notes_and_tags_are_edited_in_place_and_filter_the_table(browser_page, lab):
+    page = browser_page
+    page.click("#tab-recordings")
+    page.wait_for_selector("#rec-table tbody tr")
+    first = page.locator("#rec-table tbody tr").first
+    name = first.get_attribute("data-name")
+    first.locator('[data-act="edit"]').click()
+    page.fill("#rec-notes-edit", "tip marker re-glued before this one")
+    page.fill("#rec-tags-edit", "day 2, checked")
+    page.click("#rec-edit-save")
+    wait_text(page, "#notice-text", "Saved the notes and tags")
+    row = next(r for r in api(lab).get("/api/recordings").json() if r["name"] == name)
+    assert row["notes"] == "tip marker re-glued before this one"
+    assert row["tags"] == ["day 2", "checked"]
+    page.select_option("#rec-tag", "day 2")
+    assert page.locator("#rec-table tbody tr").count() == 1
+    assert page.locator("#rec-table tbody tr .tag").all_inner_texts() == ["day 2", "checked"]
+    shot(page, "recordings-tagged")
+    page.select_option("#rec-tag", "")
+    page.fill("#rec-search", "RE-GLUED")  # the search reads the notes too
+    assert page.locator("#rec-table tbody tr").count() == 1
+    page.fill("#rec-search", "")
+    page.locator(f'#rec-table tbody tr[data-name="{name}"] [data-act="edit"]').click()
+    page.fill("#rec-tags-edit", "no;semicolons")
+    page.click("#rec-edit-save")
+    wait_text(page, "#notice-text", "(?i)tags")  # the server's sentence, nothing saved
+    assert next(r for r in api(lab).get("/api/recordings").json()
+                if r["name"] == name)["tags"] == ["day 2", "checked"]  # fmt: skip
+    page.click("#rec-edit-cancel")
+
+
 def test_no_console_errors_and_the_layout_holds_at_1920(browser_page):
     page = browser_page
     page.set_viewport_size({"width": 1920, "height": 1080})

@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import math
 import os
 import re
 import sqlite3
@@ -29,7 +30,7 @@ from pathlib import Path
 
 from ..errors import InvalidParameter
 from .names import display_name, resolve_recording
-from .reader import RecordingSummary, _entries, _listed
+from .reader import RecordingSummary, _listed
 
 __all__ = ["RecordingIndex", "INDEX_NAME", "NOTES_FOLDER", "SORT_KEYS", "Query", "TAG_RULE"]
 
@@ -37,12 +38,14 @@ log = logging.getLogger("vgc.index")
 
 INDEX_NAME = "index.sqlite"
 NOTES_FOLDER = "notes"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 SORT_KEYS = ("start_time", "name", "duration_s", "mean_S", "mean_S_osc", "path_kind",
              "controller", "status", "size_bytes")  # fmt: skip
 TAG_RULE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.+-]{0,39}$")
 TAGS_MAX = 20
 NOTES_MAX = 10_000
+LISTINGS_CACHED = 16
+"""Distinct listings kept (keyed by query and index version): a dashboard's polls."""
 _COLUMNS = ("name", "start_time", "duration_s", "backend", "controller", "path_kind", "mean_S",
             "mean_S_osc", "status", "steps", "size_bytes", "problem", "experiment",
             "condition")  # fmt: skip
@@ -52,7 +55,8 @@ CREATE TABLE recordings (
     start_time TEXT, duration_s REAL, backend TEXT, controller TEXT, path_kind TEXT,
     mean_S REAL, mean_S_osc REAL, status TEXT, steps INTEGER, size_bytes INTEGER,
     problem TEXT, experiment TEXT, condition TEXT,
-    notes TEXT NOT NULL DEFAULT '', tags TEXT NOT NULL DEFAULT '[]'
+    notes TEXT NOT NULL DEFAULT '', tags TEXT NOT NULL DEFAULT '[]',
+    doc TEXT NOT NULL
 );
 CREATE TABLE tags (name TEXT NOT NULL, tag TEXT NOT NULL, PRIMARY KEY (name, tag));
 CREATE INDEX tags_by_tag ON tags (tag);
@@ -92,8 +96,15 @@ class RecordingIndex:
         self._lock = threading.Lock()
         self.in_memory = False
         """True when the index could not be kept on disk (it is rebuilt each start)."""
+        self._version = 0
+        """Counts this object's changes to the index (the listing cache's key)."""
+        self._listings: dict[tuple, bytes] = {}
         self._db = self._connect()
         self._inode = self._current_inode()
+        self._known: dict[str, tuple[int, int]] = {}
+        """Name -> (size, mtime) as indexed, mirrored here (read again when another
+        process has written the index: ``PRAGMA data_version``)."""
+        self._known_dv: int | None = None
 
     # -- connection ------------------------------------------------------------------
     def _connect(self) -> sqlite3.Connection:
@@ -125,6 +136,10 @@ class RecordingIndex:
             log.warning("%s cannot be written (%s): index kept in memory", INDEX_NAME, err)
             return self._memory()
 
+    def _data_version(self) -> int:
+        """Changes when another connection (another process) commits to the index."""
+        return self._db.execute("PRAGMA data_version").fetchone()[0]
+
     def _current_inode(self) -> int | None:
         try:
             return None if self.in_memory else os.lstat(self.path).st_ino
@@ -141,6 +156,8 @@ class RecordingIndex:
                 self._db.close()
             self._db = self._connect()
             self._inode = self._current_inode()
+            self._known, self._known_dv = {}, None
+            self._version += 1
 
     def _rebuilt_file(self) -> sqlite3.Connection:
         for suffix in ("", "-wal", "-shm"):
@@ -174,50 +191,77 @@ class RecordingIndex:
         """Bring the index in line with the folder: new and changed files read, gone
         ones dropped. Returns how many rows were added, updated and removed."""
         self._reopen_if_replaced()
-        seen: dict[str, tuple[int, int]] = {}
-        for name in _entries(self.folder):
-            try:
-                st = os.lstat(self.folder / name)
-            except OSError:
-                continue
-            seen[name] = (st.st_size, st.st_mtime_ns)
+        seen = self._scan()
         with self._lock:
-            known = {n: (s, m) for n, s, m in
-                     self._db.execute("SELECT name, file_size, mtime_ns FROM recordings")}  # fmt: skip
-        changed = [n for n, key in seen.items() if known.get(n) != key]
+            dv = self._data_version()
+            if dv != self._known_dv:
+                self._known = {n: (s, m) for n, s, m in self._db.execute(
+                    "SELECT name, file_size, mtime_ns FROM recordings")}  # fmt: skip
+                self._known_dv = dv
+            known = dict(self._known)
+        changed = [n for n, (size, mtime, _) in seen.items() if known.get(n) != (size, mtime)]
         gone = [n for n in known if n not in seen]
         rows = []
         for name in changed:
-            summary = _listed(self.folder, name)
+            size, mtime, on_disk = seen[name]
+            summary = _listed(self.folder, on_disk)
             if summary is None:
                 continue  # deleted meanwhile
-            size, mtime = seen[name]
-            rows.append((name, size, mtime, summary, self._notes_of(name)))
+            rows.append((name, size, mtime, summary, self._notes_of(on_disk)))
         with self._lock:
             for name, size, mtime, summary, (notes, tags) in rows:
                 self._put(name, size, mtime, summary, notes, tags)
             for name in gone:
                 self._db.execute("DELETE FROM recordings WHERE name = ?", (name,))
                 self._db.execute("DELETE FROM tags WHERE name = ?", (name,))
+                self._known.pop(name, None)
+                self._version += 1
             self._db.commit()
         added = sum(1 for n in changed if n not in known)
         return {"added": added, "updated": len(rows) - added, "removed": len(gone)}
+
+    def _scan(self) -> dict[str, tuple[int, int, str]]:
+        """Per entry that looks like a recording (as ``reader._entries`` selects them),
+        keyed by its displayed name (valid UTF-8, as the index stores it): (size,
+        mtime, the name on disk). One directory scan, ``DirEntry.stat`` without
+        following links and no path objects (10,000 entries: ~45 ms here)."""
+        seen: dict[str, tuple[int, int, str]] = {}
+        try:
+            with os.scandir(self.folder) as it:
+                for entry in it:
+                    name = entry.name
+                    if not name.endswith(".mcap") or name.startswith("."):
+                        continue
+                    try:
+                        st = entry.stat(follow_symlinks=False)
+                    except OSError:
+                        continue
+                    shown = name if name.isascii() else display_name(name)
+                    seen[shown] = (st.st_size, st.st_mtime_ns, name)
+        except (FileNotFoundError, NotADirectoryError):
+            pass
+        return seen
 
     def rebuild(self) -> dict[str, int]:
         """Forget everything and read every file again (notes from their files)."""
         with self._lock:
             self._reset(self._db)
+            self._known, self._known_dv = {}, None
+            self._version += 1
         return self.sync()
 
     def _put(self, name: str, size: int, mtime: int, s: RecordingSummary, notes: str,
              tags: list[str]) -> None:  # fmt: skip
         values = [getattr(s, c) for c in _COLUMNS]
         values[0] = name
+        doc = _doc(dict(zip(_COLUMNS, values, strict=True)), notes, tags)
         self._db.execute(
-            f"INSERT OR REPLACE INTO recordings (file_size, mtime_ns, notes, tags, "
-            f"{', '.join(_COLUMNS)}) VALUES (?, ?, ?, ?, {', '.join('?' * len(_COLUMNS))})",
-            (size, mtime, notes, json.dumps(tags), *values),
+            f"INSERT OR REPLACE INTO recordings (file_size, mtime_ns, notes, tags, doc, "
+            f"{', '.join(_COLUMNS)}) VALUES (?, ?, ?, ?, ?, {', '.join('?' * len(_COLUMNS))})",
+            (size, mtime, notes, json.dumps(tags), doc, *values),
         )
+        self._known[name] = (size, mtime)
+        self._version += 1
         self._db.execute("DELETE FROM tags WHERE name = ?", (name,))
         self._db.executemany("INSERT INTO tags (name, tag) VALUES (?, ?)",
                              [(name, t) for t in tags])  # fmt: skip
@@ -225,6 +269,12 @@ class RecordingIndex:
     # -- asking ------------------------------------------------------------------------
     def query(self, q: Query = Query(), *, sync: bool = True) -> list[dict[str, object]]:
         """Rows as the API lists them (summary fields, notes, tags), filtered and sorted."""
+        return json.loads(self.query_json(q, sync=sync))
+
+    def query_json(self, q: Query = Query(), *, sync: bool = True) -> bytes:
+        """``query`` as the JSON array the API sends: each row's JSON object is stored
+        with it (``doc``), so a listing joins strings instead of building 10,000 dicts;
+        an unchanged index answers a repeated query from a small cache."""
         if sync:
             self.sync()
         where, args = [], []
@@ -240,7 +290,7 @@ class RecordingIndex:
             where.append("(instr(lower(name), ?) OR instr(lower(notes), ?) "
                          "OR instr(lower(coalesce(condition, '')), ?))")  # fmt: skip
             args += [q.text.lower()] * 3
-        sql = f"SELECT {', '.join(_COLUMNS)}, notes, tags FROM recordings"
+        sql = "SELECT doc FROM recordings"
         if where:
             sql += " WHERE " + " AND ".join(where)
         direction = "DESC" if q.descending else "ASC"
@@ -249,14 +299,16 @@ class RecordingIndex:
             sql += " LIMIT ? OFFSET ?"
             args += [q.limit, q.offset]
         with self._lock:
+            key = (sql, tuple(args), self._version, self._data_version())
+            cached = self._listings.get(key)
+            if cached is not None:
+                return cached
             rows = self._db.execute(sql, args).fetchall()
-        out = []
-        for row in rows:
-            d = dict(zip(_COLUMNS, row[: len(_COLUMNS)], strict=True))
-            d["name"] = display_name(d["name"])
-            d["notes"], d["tags"] = row[-2], json.loads(row[-1])
-            out.append(d)
-        return out
+            body = ("[" + ",".join(r[0] for r in rows) + "]").encode()
+            if len(self._listings) >= LISTINGS_CACHED:
+                self._listings.clear()
+            self._listings[key] = body
+            return body
 
     def all_tags(self) -> list[tuple[str, int]]:
         """Every tag in use with how many recordings carry it, most used first."""
@@ -276,8 +328,12 @@ class RecordingIndex:
         self._write_notes(path.name, notes, tags)
         self.sync()
         with self._lock:
-            self._db.execute("UPDATE recordings SET notes = ?, tags = ? WHERE name = ?",
-                             (notes, json.dumps(tags), path.name))  # fmt: skip
+            found = self._db.execute("SELECT doc FROM recordings WHERE name = ?",
+                                     (path.name,)).fetchone()  # fmt: skip
+            doc = _doc(json.loads(found[0]), notes, tags) if found else None
+            self._db.execute("UPDATE recordings SET notes = ?, tags = ?, doc = ? WHERE name = ?",
+                             (notes, json.dumps(tags), doc, path.name))  # fmt: skip
+            self._version += 1
             self._db.execute("DELETE FROM tags WHERE name = ?", (path.name,))
             self._db.executemany("INSERT INTO tags (name, tag) VALUES (?, ?)",
                                  [(path.name, t) for t in tags])  # fmt: skip
@@ -326,6 +382,14 @@ class RecordingIndex:
             raise RecordingWriteError(
                 f"cannot save the notes of {display_name(name)}: {err.strerror}"
             ) from None
+
+
+def _doc(row: dict[str, object], notes: str, tags: list[str]) -> str:
+    """A row as the JSON object the API lists (non-finite numbers as null)."""
+    out = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+           for k, v in row.items() if k not in ("notes", "tags")}  # fmt: skip
+    out["notes"], out["tags"] = notes, tags
+    return json.dumps(out, separators=(",", ":"), allow_nan=False)
 
 
 def _checked_notes(notes: object) -> str:
