@@ -16,7 +16,7 @@ import numpy as np
 
 from vgc_core.experiment import Experiment, RunRecord
 
-__all__ = ["experiment_results", "recording_samples", "to_csv", "to_parquet"]
+__all__ = ["experiment_results", "recording_samples", "to_csv", "to_parquet", "write_table"]
 
 Table = dict[str, list | np.ndarray]
 
@@ -54,6 +54,7 @@ _SAMPLE_COLUMNS = {
     "voltage": ("voltage", "V", 6), "config": ("config", "rad", 4),
     "lambda_vec": ("lambda", "", 3), "lambda_norm": ("lambda_norm", "", 1),
     "kp": ("kp", "", 1), "kd": ("kd", "", 1), "ki": ("ki", "", 1),
+    "S": ("S", "m2", 1), "S_osc": ("S_osc", "m2", 1),
 }  # fmt: skip
 """Sample columns: (name, SI unit, width). |Lambda| and the gains carry the units the
 paper gives them (docs/recording-format.md), so no unit is appended to their names."""
@@ -94,6 +95,20 @@ def to_csv(table: Table) -> bytes:
         w.writerow(["" if v is None else (repr(float(v)) if isinstance(v, (float, np.floating))
                                           else v) for v in row])  # fmt: skip
     return buf.getvalue().encode()
+
+
+def write_table(table: Table, path: str, fmt: str) -> None:
+    """Write a (possibly large) table to ``path`` as ``csv`` or ``parquet`` with
+    pyarrow's writers (C++: 1.8 million rows in seconds, shortest round-trip floats)."""
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+    import pyarrow.parquet as pq
+
+    arrow = pa.table({name: pa.array(np.asarray(col)) for name, col in table.items()})
+    if fmt == "csv":
+        pcsv.write_csv(arrow, path, pcsv.WriteOptions(quoting_style="none"))
+    else:
+        pq.write_table(arrow, path, compression="zstd")
 
 
 def to_parquet(table: Table) -> bytes:

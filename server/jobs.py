@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import os
 import tempfile
 from collections.abc import Callable
 from contextlib import ExitStack
@@ -213,6 +214,24 @@ def control_trial(folder: Path, name: str) -> bytes:
             f"{name} does not describe a trial that can be run again "
             f"({type(err).__name__}): its path or gains metadata is not as vgc-lab writes it"
         ) from None
+
+
+def samples_file(folder: Path, name: str, fmt: str) -> bytes:
+    """A recording's samples at full rate written to a temporary file (CSV or Parquet);
+    returns its path (bytes). A 30-minute trial is 1.8 million rows: written to disk
+    here, in the worker, and sent from there, never held whole in the web process."""
+    from .export import recording_samples, write_table
+
+    with Recording.open_in(folder, name) as rec:
+        table = recording_samples(rec.state())
+    fd, path = tempfile.mkstemp(prefix="vgc-samples-", suffix=f".{fmt}")
+    os.close(fd)
+    try:
+        write_table(table, path, fmt)
+    except BaseException:
+        os.unlink(path)
+        raise
+    return os.fsencode(path)
 
 
 def series(folder: Path, name: str, points: int) -> bytes:

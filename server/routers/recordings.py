@@ -10,10 +10,12 @@ never the recording the running trial is still writing (409).
 from __future__ import annotations
 
 import asyncio
+import os
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Request
-from fastapi.responses import Response
+from fastapi.responses import FileResponse, Response
+from starlette.background import BackgroundTask
 
 from vgc_core.errors import RecordingWriteError, UnknownRecording
 from vgc_core.recording import Recording, resolve_recording
@@ -120,6 +122,25 @@ async def control_trial(name: str, request: Request) -> Response:
     variation of its gains."""
     body = await request.app.state.work.run(jobs.control_trial, _folder(request), name)
     return Response(body, media_type="application/json")
+
+
+_SAMPLES = {**_404, 409: {"model": ErrorBody, "description": "the running trial is writing it"},
+            200: {"content": {"text/csv": {}, "application/vnd.apache.parquet": {}}}}  # fmt: skip
+_SAMPLE_TYPES = {"csv": "text/csv", "parquet": "application/vnd.apache.parquet"}
+
+
+@router.get("/{name}/samples.{fmt}", response_class=Response, responses=_SAMPLES)
+async def samples(name: str, fmt: Literal["csv", "parquet"], request: Request) -> Response:
+    """Every recorded sample at the control rate, one row per step, as CSV (a header
+    row, SI units in the names: t_s, x_actual_x_m, ..., voltage_0_V, S_m2) or Parquet.
+    Written by a worker process to a temporary file, sent, then deleted."""
+    resolve_recording(_folder(request), name)
+    _refuse_if_being_written(request, name)
+    raw = await request.app.state.work.run(jobs.samples_file, _folder(request), name, fmt)
+    path = os.fsdecode(raw)
+    stem = name[:-5] if name.endswith(".mcap") else name
+    return FileResponse(path, media_type=_SAMPLE_TYPES[fmt], filename=f"{stem}.{fmt}",
+                        background=BackgroundTask(os.unlink, path))  # fmt: skip
 
 
 def _refuse_if_being_written(request: Request, name: str) -> None:
