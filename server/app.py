@@ -32,6 +32,7 @@ from .routers import (
     replay,
     telemetry,
     trials,
+    tune,
     viser,
 )
 from .scene import ArmScene
@@ -39,6 +40,7 @@ from .security import AccessPolicy, Guard
 from .settings import Settings
 from .telemetry import TelemetryHub
 from .trials import TrialManager
+from .tuning import TuneCreate, TuneJobs
 from .web import mount_dashboard
 from .work import WorkPool
 
@@ -68,6 +70,9 @@ def create_app(settings: Settings) -> FastAPI:
             yield
         finally:
             app.state.experiments.hold()
+            for job in app.state.tune.list():
+                if job.status == "running":
+                    app.state.tune.cancel(job.id, "cancelled: the server is shutting down")
             await asyncio.to_thread(manager.shutdown)
             await asyncio.to_thread(app.state.experiments.close)
             app.state.work.close()
@@ -92,13 +97,14 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.experiments = ExperimentQueue(app.state.manager, settings.recordings,
                                             simulated=settings.backend == "sim")  # fmt: skip
     app.state.index = RecordingIndex(settings.recordings)
+    app.state.tune = TuneJobs(app.state.manager, settings.plant, settings.dynamics)
     app.state.work = WorkPool()
     app.state.scene = None
     errors.install(app)
-    for module in (health, trials, experiments, paths, recordings, replay, analysis, telemetry,
-                   viser):  # fmt: skip
+    for module in (health, trials, experiments, tune, paths, recordings, replay, analysis,
+                   telemetry, viser):  # fmt: skip
         app.include_router(module.router)
-    document_bodies(app, [TrialCreate, ExperimentCreate, RecordingPatch])
+    document_bodies(app, [TrialCreate, ExperimentCreate, RecordingPatch, TuneCreate])
     mount_docs(app)
     mount_dashboard(app)
     policy = AccessPolicy.build(settings.host, settings.port, settings.allowed_hosts,

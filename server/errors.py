@@ -79,6 +79,16 @@ class ExperimentConflict(VgcError):
     code = "experiment_conflict"
 
 
+class TuneConflict(VgcError):
+    """A tune job that cannot start now: one runs, or the robot is busy (HTTP 409)."""
+
+    code = "tune_conflict"
+
+
+class UnknownTuneJob(VgcError, LookupError):
+    code = "unknown_tune_job"
+
+
 class UnknownExperiment(VgcError, LookupError):
     code = "unknown_experiment"
 
@@ -122,6 +132,8 @@ ERRORS: dict[type[VgcError], int] = {
     UnknownRecording: 404,
     UnknownTrial: 404,
     UnknownExperiment: 404,
+    UnknownTuneJob: 404,
+    TuneConflict: 409,
     TrialConflict: 409,
     ExperimentRunning: 409,
     ExperimentConflict: 409,

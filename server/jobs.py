@@ -94,6 +94,13 @@ def parse_recording_patch(body: bytes) -> RecordingPatch:
     return parse_body(RecordingPatch, body)
 
 
+def parse_tune(body: bytes):
+    """POST /api/tune's body (a TuneCreate)."""
+    from .tuning import TuneCreate
+
+    return parse_body(TuneCreate, body)
+
+
 def parse_experiment(body: bytes) -> ExperimentCreate:
     """POST /api/experiments's body, checked against its schema."""
     return parse_body(ExperimentCreate, body)

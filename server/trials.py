@@ -132,6 +132,8 @@ class TrialManager:
         """Counts state changes of trials (a cache of answers is keyed by it)."""
         self.scene = None
         """The 3-D scene (ArmScene), set by the app when it runs one."""
+        self.before_trial: list = []
+        """Called (no arguments) just before a trial starts: a tune job steps aside."""
         self.reserved_by: tuple[str, str] | None = None
         """(id, name) of the experiment that owns the robot: other trials are refused."""
 
@@ -206,6 +208,8 @@ class TrialManager:
                 raise ExperimentRunning(*reserved)
             if self.current is not None:
                 raise TrialConflict(self.current.id)
+            for hook in self.before_trial:
+                hook()
             trial = Trial(id=f"t{next(self._ids)}-{int(time.time())}", spec=spec,
                           created_at=datetime.now(UTC).isoformat(), labels=labels)  # fmt: skip
             self._trials[trial.id] = trial
