@@ -35,10 +35,13 @@ BUILT_IN_PRESETS = ("paper", "matched")
 
 
 class GainPresetIn(_Strict):
-    """Named gains for a grid: PID takes kp/ki/kd, VG k1/ki/k2 (or ``vg_gains``)."""
+    """Named gains for a grid: PID takes kp/ki/kd, VG k1/ki/k2 (or ``vg_gains``), from
+    ``pid`` / ``vg`` when given (a tune job's two results), else from ``gains``."""
 
     name: str = Field(min_length=1, max_length=60)
     gains: GainsIn = GainsIn()
+    pid: GainsIn | None = Field(None, description="PID's kp, ki, kd (instead of gains')")
+    vg: GainsIn | None = Field(None, description="VG's k1, ki, k2 (instead of gains')")
     vg_gains: Literal["paper", "matched", "explicit"] | None = None
 
 
@@ -150,10 +153,11 @@ class ExperimentCreate(_Strict):
 def _preset_gains(preset: str | GainPresetIn, controller: str) -> GainsIn:
     if isinstance(preset, str):
         return GainsIn()
-    g = preset.gains
     rule = _preset_rule(preset, controller)
     if controller == "pid" or rule == "matched":
+        g = preset.pid or preset.gains
         return GainsIn(kp=g.kp, ki=g.ki, kd=g.kd)
+    g = preset.vg or preset.gains
     return GainsIn(k1=g.k1, ki=g.ki, k2=g.k2)
 
 

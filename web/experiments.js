@@ -3,7 +3,8 @@
 // trial plays live in the 3-D scene like any trial), pause / resume / cancel, and read
 // its summary: per condition the mean with its 95 % interval, per PID/VG pair the
 // verdict, the figure, and the results as CSV or Parquet. Past experiments open from
-// the list (they survive a server restart).
+// the list (they survive a server restart). Tuning runs `vgc tune` on the simulated
+// model in the background; its gains go to the Run form or become a gain preset here.
 import { api } from "./api.js";
 import { esc } from "./html.js";
 
@@ -25,6 +26,10 @@ export class ExperimentsView {
     this.list = [];
     this._previewTimer = null;
     this._pollTimer = null;
+    this.customPresets = new Map(); // name -> a GainPresetIn (from a tune job)
+    this.tuneEvents = null;
+    $("tune-start").addEventListener("click", () => this.startTune());
+    $("tune-cancel").addEventListener("click", () => this.cancelTune());
     for (const el of document.querySelectorAll("#exp-form input, #exp-form select")) {
       el.addEventListener("input", () => this.schedulePreview());
     }
@@ -59,7 +64,7 @@ export class ExperimentsView {
       grid: {
         paths: ticked("exp-path"),
         controllers: ticked("exp-controller"),
-        gain_presets: ticked("exp-preset"),
+        gain_presets: ticked("exp-preset").map((v) => this.customPresets.get(v) || v),
         duration_s: Number($("exp-duration").value),
       },
       repeats: Number($("exp-repeats").value),
@@ -165,6 +170,89 @@ export class ExperimentsView {
     if (ACTIVE.includes(e.status) && this.ui.tab === "experiments") {
       this._pollTimer = setTimeout(() => this.open(e.id), POLL_MS);
     }
+  }
+
+  // -- tuning ------------------------------------------------------------------------
+  async startTune() {
+    const body = { path: $("tune-path").value, controller: $("tune-controller").value, budget: Number($("tune-budget").value) };
+    try {
+      const job = await api("POST", "/api/tune", body);
+      this.followTune(job);
+    } catch (err) {
+      this.ui.fail(err);
+    }
+  }
+
+  async cancelTune() {
+    if (!this.tuneJob) return;
+    try {
+      await api("POST", `/api/tune/${this.tuneJob.id}/cancel`);
+    } catch (err) {
+      this.ui.fail(err);
+    }
+  }
+
+  /** Follow a job's Server-Sent Events until it ends. */
+  followTune(job) {
+    this.tuneJob = job;
+    this.tuneEvents?.close();
+    $("tune-results").innerHTML = "";
+    $("tune-progress").hidden = false;
+    $("tune-cancel").disabled = false;
+    $("tune-start").disabled = true;
+    const events = new EventSource(`/api/tune/${encodeURIComponent(job.id)}/events`);
+    this.tuneEvents = events;
+    events.onmessage = (msg) => this.showTune(JSON.parse(msg.data));
+    events.onerror = () => {
+      events.close();
+      if (this.tuneJob?.status === "running") $("tune-status").textContent = "Lost the job's event stream; reopen the tab to see it.";
+      $("tune-start").disabled = false;
+    };
+  }
+
+  showTune(job) {
+    this.tuneJob = job;
+    $("tune-progress").value = job.fraction;
+    const parts = Object.entries(job.progress).map(([c, p]) => `${c.toUpperCase()} ${p.used}/${p.budget ?? job.request.budget}` +
+      (p.best_mean_S != null && isFinite(p.best_mean_S) ? `, best mean S ${g3(p.best_mean_S)} m²` : ""));
+    $("tune-status").textContent = `${job.status}${job.status === "running" ? "" : ": " + job.message}${parts.length ? " — " + parts.join("; ") : ""}`;
+    if (job.status === "running") return;
+    this.tuneEvents?.close();
+    $("tune-cancel").disabled = true;
+    $("tune-start").disabled = false;
+    const path = job.request.path;
+    $("tune-results").innerHTML = Object.entries(job.results).map(([c, r]) => {
+      const gains = Object.entries(r.gains).map(([k, v]) => `${k} ${g3(v)}`).join(", ");
+      const score = r.mean_S == null ? "no gain set qualified" : `mean S ${g3(r.mean_S)} m² (the paper's: ${g3(r.start_mean_S)})`;
+      return `<li><b>${c.toUpperCase()} on the ${esc(path)}:</b> ${esc(gains)}; ${esc(score)}
+        <button type="button" class="link" data-use="${c}">use in the Run form</button></li>`;
+    }).join("");
+    for (const btn of $("tune-results").querySelectorAll("[data-use]")) {
+      btn.addEventListener("click", () => {
+        this.ui.runView.useGains(path, btn.dataset.use, job.results[btn.dataset.use].gains);
+        this.ui.selectTab("run");
+      });
+    }
+    if (Object.keys(job.results).length) this.addTunedPreset(job);
+  }
+
+  /** A gain preset from the job's results (each controller its own gains), ticked. */
+  addTunedPreset(job) {
+    const which = Object.keys(job.results).length === 2 ? "" : `${Object.keys(job.results)[0].toUpperCase()} `;
+    const name = `tuned ${which}${job.request.path} (${job.id})`;
+    const preset = { name: `tuned ${which}${job.request.path}` };
+    if (job.results.pid) preset.pid = job.results.pid.gains;
+    if (job.results.vg) {
+      preset.vg = job.results.vg.gains;
+      preset.vg_gains = "explicit";
+    }
+    this.customPresets.set(name, preset);
+    const label = document.createElement("label");
+    label.title = "gains found by the tune job (VG's and PID's own)";
+    label.innerHTML = `<input type="checkbox" name="exp-preset" value="${esc(name)}" checked> ${esc(preset.name)}`;
+    label.querySelector("input").addEventListener("input", () => this.schedulePreview());
+    $("exp-presets").appendChild(label);
+    this.schedulePreview();
   }
 
   renderSummary(summary) {

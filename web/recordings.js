@@ -129,9 +129,8 @@ export class RecordingsView {
         <td class="num">${r.duration_s == null ? "–" : r.duration_s.toFixed(2)}</td>
         <td class="num">${fmtS(r.mean_S)}</td>
         <td>${esc(r.status)}${r.problem ? " ⚠" : ""}</td>
-        <td class="tags">${(r.tags || []).map((t) => `<span class="tag">${esc(t)}</span>`).join("")}${r.notes ? '<span class="has-notes" title="has notes">✎</span>' : ""}</td>
+        <td class="tags">${(r.tags || []).map((t) => `<span class="tag">${esc(t)}</span>`).join("")}<button type="button" class="link edit${r.notes ? " has-notes" : ""}" data-act="edit" title="${r.notes ? "notes: " + esc(r.notes) : "add notes and tags"}" aria-label="notes and tags of ${esc(r.name)}">✎</button></td>
         <td class="actions">
-          <button type="button" data-act="edit" title="notes and tags" aria-label="notes and tags of ${esc(r.name)}">✎</button>
           <button type="button" data-act="replay" title="replay in the 3-D scene" aria-label="replay ${esc(r.name)}">${this.replaying === r.name ? "▶ on" : "▶"}</button>
           <a class="button" href="/api/recordings/${encodeURIComponent(r.name)}/download" download title="download the MCAP file (opens in Foxglove)" aria-label="download ${esc(r.name)}">⤓</a>
           <button type="button" class="danger" data-act="delete" title="delete this recording" aria-label="delete ${esc(r.name)}">✕</button>

@@ -116,6 +116,21 @@ export class RunView {
     this.schedulePreview();
   }
 
+  /** Fill the form with gains found elsewhere (a tune job): explicit gains on that path. */
+  useGains(path, controller, gains) {
+    $("f-path").value = path;
+    this.fillDefaults(true);
+    for (const radio of this.form.controller) radio.checked = radio.value === controller;
+    if (controller === "vg") $("f-vg-rule").value = "explicit";
+    this.fillDefaults(false);
+    for (const [key, value] of Object.entries(gains)) {
+      const input = $(`g-${key}`);
+      if (input) input.value = +value.toPrecision(6);
+    }
+    $("gains-hint").textContent = "Gains from a tune job (lowest mean S on the simulated model).";
+    this.schedulePreview();
+  }
+
   async loadCsv() {
     const file = $("f-csv").files[0];
     this.waypoints = null;

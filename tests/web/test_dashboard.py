@@ -441,6 +441,29 @@ def test_an_experiment_is_built_previewed_run_and_judged_from_its_tab(browser_pa
     wait_text(page, "#exp-title", re.escape(e["id"]))
 
 
+def test_a_tune_job_from_the_experiments_tab_fills_the_run_form(browser_page, lab):
+    page = browser_page
+    page.click("#tab-experiments")
+    page.click("#tune-box summary")
+    page.select_option("#tune-path", "step")
+    page.select_option("#tune-controller", "vg")
+    page.fill("#tune-budget", "48")
+    page.click("#tune-start")
+    wait_text(page, "#tune-status", "^completed", 120)
+    job = api(lab).get("/api/tune").json()[-1]
+    gains = job["results"]["vg"]["gains"]
+    assert page.locator("#tune-results li").count() == 1
+    assert page.is_checked('#exp-presets input[value^="tuned VG step"]')  # a ready preset
+    shot(page, "tune-done")
+    page.click('#tune-results [data-use="vg"]')
+    assert page.get_attribute("#tab-run", "aria-selected") == "true"
+    assert page.input_value("#f-path") == "step" and page.input_value("#f-vg-rule") == "explicit"
+    for key in ("k1", "ki", "k2"):
+        assert float(page.input_value(f"#g-{key}")) == pytest.approx(gains[key], rel=1e-5)
+    page.click("#tab-experiments")
+    page.uncheck('#exp-presets input[value^="tuned VG step"]')  # the next tests' grid is theirs
+
+
 def test_notes_and_tags_are_edited_in_place_and_filter_the_table(browser_page, lab):
     page = browser_page
     page.click("#tab-recordings")
