@@ -421,3 +421,33 @@ def test_get_trial_by_id_never_500(target, q):
     pool = target.trials + [t + "0" for t in target.trials] + ["t1", "t0-0", "-1", "%"]
     trial_id = q.draw(st.one_of(st.sampled_from(pool), st.text(max_size=30)).map(one_segment))
     check(target, get(target, f"/api/trials/{segment(trial_id)}", q.draw(query())))
+
+
+experiment_bodies = st.one_of(
+    st.fixed_dictionaries(
+        {"name": st.one_of(words, st.text(max_size=5)),
+         "conditions": st.lists(st.fixed_dictionaries({"trial": trial_bodies(either)}),
+                                min_size=1, max_size=4),
+         "repeats": st.one_of(st.integers(1, 4), st.integers(1, 4), st.integers(-2, 120),
+                              num_text, anything)},
+        optional={"order": st.sampled_from(["randomized", "as_listed", "x", 3]),
+                  "seed": st.one_of(st.integers(-5, 2**32), anything),
+                  "noise": st.one_of(st.sampled_from(["typical", "none", "loud"]), anything),
+                  "grid": st.fixed_dictionaries({"paths": st.lists(words, max_size=3)})},
+    ),
+    anything,
+).map(_dump)  # fmt: skip
+
+
+@FUZZ
+@given(body=experiment_bodies)
+def test_post_experiment_preview_never_500(target, body):
+    """An experiment's preview parses and expands it like a queued one, without running."""
+    r = target.http.post("/api/experiments/preview", content=body,
+                         headers={"content-type": "application/json"})  # fmt: skip
+    check(target, r)
+    assert r.status_code in (200, 400, 422), r.text
+    event(f"status {r.status_code}")
+    if r.status_code == 200:
+        p = r.json()
+        assert p["runs"] == len(p["order"]) == len(p["conditions"]) * json.loads(body)["repeats"]

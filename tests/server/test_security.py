@@ -9,6 +9,7 @@ leaves it intact.
 from __future__ import annotations
 
 import json
+import re
 import socket
 import time
 
@@ -278,3 +279,29 @@ def test_host_header_variants(open_server):
                      (f"127.0.0.1.nip.io:{port}", False)]:  # fmt: skip
         r = httpx.get(f"http://127.0.0.1:{port}/api/health", headers={"Host": host}, timeout=10)
         assert (r.status_code == 200) == ok, (host, r.status_code)
+
+
+def _changing_routes(client) -> list[tuple[str, str]]:
+    """Every route that changes something (all but reads), from the server's own OpenAPI:
+    a route added later is covered without editing this test."""
+    spec = client.get("/openapi.json").json()
+    out = []
+    for path, ops in spec["paths"].items():
+        for method in ops:
+            if method in ("post", "put", "patch", "delete") and path != "/api/estop":
+                out.append((method.upper(), re.sub(r"\{[^}]+\}", "x", path)))
+    return out
+
+
+def test_no_changing_route_answers_a_foreign_origin_or_a_missing_token(open_server, token_server):
+    with open_server.client() as c:
+        routes = _changing_routes(c)
+        assert {("POST", "/api/experiments"), ("POST", "/api/tune"),
+                ("PATCH", "/api/recordings/x")} <= set(routes)  # fmt: skip
+        for method, path in routes:
+            r = c.request(method, path, json={}, headers={"Origin": "http://evil.example"})
+            assert r.status_code == 403, (method, path, r.status_code)
+    with token_server.client() as c:
+        for method, path in routes:
+            r = c.request(method, path, json={})
+            assert r.status_code == 401, (method, path, r.status_code)
