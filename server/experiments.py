@@ -234,8 +234,10 @@ class ExperimentQueue:
 
     # -- the runner ----------------------------------------------------------------
     def _next(self) -> tuple[ExperimentState, RunRecord] | None:
-        """The first queued or running experiment's next pending run."""
-        for state in self.list():
+        """The next pending run: of the running experiment if there is one (a resumed
+        older one waits for it), else of the oldest queued one."""
+        ordered = sorted(self.list(), key=lambda e: e.status != "running")  # stable
+        for state in ordered:
             if state.status in ("queued", "running"):
                 rec = next((r for r in state.records if r.status == "pending"), None)
                 if rec is None:
@@ -296,7 +298,11 @@ class ExperimentQueue:
                 return
         with self._cv:
             rec.trial_id, rec.recording = trial.id, trial.recording
+            cancelled = state.status == "cancelled"  # while it was being started
             self._save(state)
+        if cancelled:
+            with contextlib.suppress(VgcError):
+                self.manager.stop(trial.id)
         trial.done.wait()
         result = trial.to_public()["result"] or {}
         with self._cv:

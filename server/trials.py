@@ -40,6 +40,10 @@ from .telemetry import TelemetryHub
 __all__ = ["Trial", "TrialManager", "EstopReceipt"]
 
 ACTIVE = ("planning", "running", "stopping")
+START_TIMEOUT_S = 120.0
+"""Longest wait for the robot process to plan and start a trial (the largest allowed
+plans take seconds); past it the robot process is killed, so that no trial the server
+gave up on can start later."""
 
 
 @dataclass
@@ -223,7 +227,15 @@ class TrialManager:
                 self._forget(trial)
                 raise
         try:
-            started: TrialStarted = reply.result()
+            started: TrialStarted = reply.result(timeout=START_TIMEOUT_S)
+        except TimeoutError:
+            # Never a trial the server has forgotten but the robot process might run.
+            self.robot.kill()
+            self._forget(trial)
+            raise RobotProcessDied(
+                f"the robot process did not start the trial within {START_TIMEOUT_S:.0f} s and "
+                "was ended (the next trial starts a new one)"
+            ) from None
         except Exception:
             self._forget(trial)
             raise

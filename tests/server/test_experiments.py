@@ -256,7 +256,7 @@ def test_the_client_and_the_example_run_an_experiment_to_its_verdicts(server):
         assert err.value.code == "experiment_conflict" and err.value.status == 409
     out = __import__("subprocess").run(
         [__import__("sys").executable, str(ROOT / "examples" / "experiment_verdicts.py"),
-         "--url", server.url, "--duration", "1.0", "--repeats", "3"],
+         "--url", server.url, "--duration", "0.6", "--repeats", "3"],
         capture_output=True, text=True, timeout=300, cwd=ROOT,
     )  # fmt: skip
     assert out.returncode == 0, out.stderr

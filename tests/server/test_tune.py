@@ -12,7 +12,7 @@ from tests.waiting import wait_until
 
 from .conftest import settle, wait_status
 
-SMALL = {"path": "step", "controller": "vg", "budget": 320, "duration_s": 2.0}
+SMALL = {"path": "step", "controller": "vg", "budget": 192, "duration_s": 1.5}
 
 
 @pytest.fixture
@@ -38,11 +38,11 @@ def test_a_tune_job_streams_progress_and_returns_gains_a_trial_can_use(server):
                     events.append(json.loads(line[6:]))
         assert events[-1]["status"] == "completed", events[-1]
         used = [e["progress"].get("vg", {}).get("used", 0) for e in events]
-        assert used == sorted(used) and used[-1] == 320  # progress only goes forward
+        assert used == sorted(used) and used[-1] == 192  # progress only goes forward
         assert any(0 < e["fraction"] < 1 for e in events)
         result = c.get(f"/api/tune/{job['id']}").json()["results"]["vg"]
         assert set(result["gains"]) == {"k1", "ki", "k2"} and result["mean_S"] > 0
-        assert result["evaluations"] == 320
+        assert result["evaluations"] == 192
         # The gains go straight into a trial.
         trial = c.post("/api/trials", json={"path": {"kind": "step"}, "controller": "vg",
                                            "gains": result["gains"], "duration_s": 0.5,
