@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 from .output import fail, print_json
+from .plant_options import add_plant_options, plant_from_args
 
 POLL_S = 0.5
 
@@ -35,6 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="with --server: print the queued experiment and return")  # fmt: skip
     run.add_argument("--figure", help="also write the condition means with CIs as this PNG")
     run.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_plant_options(run)  # a run here: the simulated plant (a server has its own)
     run.set_defaults(handler=execute_run)
     rep = esub.add_parser("report", help="the summary of an experiment")
     rep.add_argument("experiment", help="its id (on --server, or in ./recordings) or its file")
@@ -65,14 +67,16 @@ def execute_run(args: argparse.Namespace) -> int:
     if args.server:
         return _run_on_server(args, definition)
     try:
-        state = _run_here(definition, Path(args.recordings))
+        plant, dynamics = plant_from_args(args)
+        state = _run_here(definition, Path(args.recordings), plant, dynamics)
     except VgcError as err:
         return fail(str(err))
     return _print_report(args, state.to_public())
 
 
-def _run_here(definition, recordings: Path):
-    """Every run in order on a fresh simulator, saving the state after each."""
+def _run_here(definition, recordings: Path, plant=None, dynamics=None):
+    """Every run in order on a fresh simulator (``plant``, ``dynamics``: the --plant
+    options), saving the state after each."""
     from server.experiments import FOLDER, new_state, save_state
     from vgc_core.backends.simulator import Simulator
     from vgc_core.experiment import scores_of
@@ -92,7 +96,8 @@ def _run_here(definition, recordings: Path):
             if rec.run.seed is not None:
                 labels["noise_seed"] = str(rec.run.seed)
             rec.status = "running"
-            result = run_spec(Simulator(), exp.spec_for(rec.run), labels=labels,
+            sim = Simulator(plant=plant, dynamics=dynamics)
+            result = run_spec(sim, exp.spec_for(rec.run), labels=labels,
                               recordings=recordings if definition.record else None)  # fmt: skip
             d = result.to_dict()
             rec.status, rec.reason, rec.scores = result.status, result.reason, scores_of(d)
