@@ -1,13 +1,16 @@
 """The dashboard: the static files of ``web/`` served at ``/`` (no build step, no CDN).
 
-The folder is the repository's ``web/`` (an editable install or a checkout) or
-``$VGC_WEB_DIR`` (the Docker image copies it there). Files are sent with
-``Cache-Control: no-cache`` so a browser revalidates them after an upgrade.
+The files are package data of ``server`` (``server/dashboard``, a link to the
+repository's ``web/``, copied into the wheel), so a checkout, an editable install and
+an installed wheel find them the same way; ``$VGC_WEB_DIR`` overrides. Files are sent
+with ``Cache-Control: no-cache`` so a browser revalidates them after an upgrade.
 """
 
 from __future__ import annotations
 
+import logging
 import os
+from importlib import resources
 from pathlib import Path
 
 from fastapi import FastAPI
@@ -21,7 +24,7 @@ __all__ = ["web_folder", "mount_dashboard"]
 def web_folder() -> Path | None:
     """Where the dashboard's files are, or None if this install has none."""
     env = os.environ.get("VGC_WEB_DIR")
-    folder = Path(env) if env else Path(__file__).resolve().parents[1] / "web"
+    folder = Path(env) if env else Path(str(resources.files("server") / "dashboard"))
     return folder if (folder / "index.html").is_file() else None
 
 
@@ -36,6 +39,10 @@ def mount_dashboard(app: FastAPI) -> bool:
     """Serve the dashboard at / (after every API route, so those win)."""
     folder = web_folder()
     if folder is None:
+        logging.getLogger("vgc.web").warning(
+            "no dashboard files found (package data server/dashboard, or $VGC_WEB_DIR): "
+            "the API runs, / has no page"
+        )
         return False
     app.mount("/", _NoCacheFiles(directory=folder, html=True), name="dashboard")
     return True

@@ -51,8 +51,11 @@ __all__ = ["RobotProcess"]
 
 log = logging.getLogger("vgc.robot")
 
-READY_TIMEOUT_S = 60.0
-"""Building the backend and warming up (a fresh machine compiles for ~20 s)."""
+READY_TIMEOUT_S = 180.0
+"""Building the backend and warming up. With an empty compile cache that is ~20 s on a
+quiet 2-core machine, but over 60 s while other work shares the cores (a freshly
+installed wheel did not start under a benchmark's load); a process that dies is seen at
+once, so the long wait only ever applies to one that hangs."""
 DESCRIBE_TIMEOUT_S = 5.0
 DESCRIBE_MAX_AGE_S = 0.1
 """How stale /api/robot's backend state may be (the web process caches it)."""

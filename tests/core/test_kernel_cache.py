@@ -59,3 +59,26 @@ def test_a_fresh_process_uses_it_too(tmp_path):
              "PYTHONPATH": str(PACKAGE.parent)},
     )  # fmt: skip
     assert out.stdout.strip() == str(tmp_path / f"vgc_core-{kernel_cache.kernel_digest()}")
+
+
+def test_the_same_sources_elsewhere_load_the_cached_kernels_and_compile_none(tmp_path):
+    """A fresh clone or an installed wheel holds the same sources at another path: it
+    must load what this checkout compiled (before, it compiled everything again: 60-100
+    s on two cores, and `vgc serve` of a fresh install gave up waiting)."""
+    from vgc_core import Geometry, velocity_sensitivity
+
+    velocity_sensitivity(Geometry(), [0.0, 0.0, 0.0, 0.0], "x")  # compiled (or loaded) here
+    copy = tmp_path / "elsewhere"
+    shutil.copytree(PACKAGE, copy / "vgc_core", ignore=shutil.ignore_patterns("__pycache__"))
+    code = (
+        "import vgc_core, numpy as np; from vgc_core import Geometry, velocity_sensitivity;"
+        "velocity_sensitivity(Geometry(), np.zeros(4), 'x'); print(vgc_core.__file__)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=tmp_path, timeout=300,
+                         env={**__import__("os").environ, "PYTHONPATH": str(copy),
+                              "NUMBA_DEBUG_CACHE": "1"})  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert Path(out.stdout.strip().splitlines()[-1]).is_relative_to(copy)
+    assert "data loaded" in out.stdout and "data saved" not in out.stdout, out.stdout[-2000:]
+    assert str(copy) not in "".join(re.findall(r"loaded from '([^']+)'", out.stdout))
