@@ -87,8 +87,10 @@ class PackageCacheLocator(UserProvidedCacheLocator):
         return super().from_function(py_func, py_file)
 
 
-_LOCATORS = ("vgc_core.kernel_cache.PackageCacheLocator,UserProvidedCacheLocator,"
-             "InTreeCacheLocator,UserWideCacheLocator,IPythonCacheLocator,ZipCacheLocator")
+_LOCATORS = (
+    "vgc_core.kernel_cache.PackageCacheLocator,UserProvidedCacheLocator,"
+    "InTreeCacheLocator,UserWideCacheLocator,IPythonCacheLocator,ZipCacheLocator"
+)
 
 
 def configure() -> Path:
