@@ -43,6 +43,7 @@ import httpx
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from tests.conftest import compile_kernels  # noqa: E402
 from tests.server.conftest import start_server, stop_server, wait_status  # noqa: E402
 from tests.server.loads import LOAD_KINDS, EstopTimeout, estop_raw  # noqa: E402
 from vgc_core.recording import Recording  # noqa: E402
@@ -205,6 +206,7 @@ def main() -> int:
           f"<= {TARGET_MS:.0f} ms", flush=True)  # fmt: skip
     worst = 0.0
     lost_total = 0
+    compile_kernels()  # an empty compile cache would outlast start_server's 60 s
     with tempfile.TemporaryDirectory() as tmp:
         server = start_server(Path(tmp))
         failed = True

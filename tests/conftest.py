@@ -30,6 +30,11 @@ def random_configs(rng: np.random.Generator, n: int, limit: float = 0.5) -> np.n
 
 @pytest.fixture(scope="session")
 def compiled_kernels() -> None:
+    """``compile_kernels()`` once per test session (see there)."""
+    compile_kernels()
+
+
+def compile_kernels() -> None:
     """Compile (or load) once, in this process, the code that `vgc rig`, `vgc run
     --backend serial` and `vgc serve` compile at start-up, so that the compile cache is
     full before they start. With an empty cache each takes 25-80 s on this machine,
