@@ -29,6 +29,16 @@ def vgc(*args: str, cwd: Path) -> subprocess.CompletedProcess:
                           text=True, timeout=300, cwd=cwd)  # fmt: skip
 
 
+def vgc_here(capsys, monkeypatch, cwd: Path, *args: str) -> tuple[int, str, str]:
+    """The same command in this process (no interpreter start-up: ~2.5 s each)."""
+    from vgc_cli.main import main
+
+    monkeypatch.chdir(cwd)
+    code = main(list(args))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
 def test_a_toml_experiment_runs_here_records_and_reports(tmp_path):
     (tmp_path / "exp.toml").write_text(TOML)
     out = vgc("experiment", "run", "exp.toml", "--json", "--figure", "fig.png", cwd=tmp_path)
@@ -50,13 +60,14 @@ def test_a_toml_experiment_runs_here_records_and_reports(tmp_path):
     assert "mean S " in by_id.stdout and "(paired t on log ratios)" in by_id.stdout
 
 
-def test_the_same_file_and_seed_give_the_same_order_and_noise(tmp_path):
+def test_the_same_file_and_seed_give_the_same_order_and_noise(tmp_path, capsys, monkeypatch):
     (tmp_path / "exp.toml").write_text(TOML)
     runs = []
     for _ in range(2):
-        out = vgc("experiment", "run", "exp.toml", "--json", cwd=tmp_path)
-        assert out.returncode == 0, out.stderr
-        e = json.loads(out.stdout)
+        code, out, err = vgc_here(capsys, monkeypatch, tmp_path, "experiment", "run",
+                                  "exp.toml", "--json")  # fmt: skip
+        assert code == 0, err
+        e = json.loads(out)
         runs.append([(t["label"], t["seed"], t["scores"]["mean_S"]) for t in e["trials"]])
     assert runs[0] == runs[1]  # reproducible: order, seeds and (simulated) scores
 
@@ -66,10 +77,10 @@ def test_the_same_file_and_seed_give_the_same_order_and_noise(tmp_path):
     ("name = 'x'\n[grid]\npaths = ['circle']\ncontrollers = ['lqr']\n", "grid.controllers"),
     ("this is not toml", "valid TOML"),
 ])  # fmt: skip
-def test_a_bad_file_gets_one_sentence_and_exit_2(tmp_path, content, says):
+def test_a_bad_file_gets_one_sentence_and_exit_2(tmp_path, capsys, monkeypatch, content, says):
     (tmp_path / "bad.toml").write_text(content)
-    out = vgc("experiment", "run", "bad.toml", cwd=tmp_path)
-    assert out.returncode == 2 and out.stdout == ""
-    assert out.stderr.startswith("vgc: error: ") and says in out.stderr
-    missing = vgc("experiment", "report", "e-nothing", cwd=tmp_path)
-    assert missing.returncode == 2 and "no experiment 'e-nothing'" in missing.stderr
+    code, out, err = vgc_here(capsys, monkeypatch, tmp_path, "experiment", "run", "bad.toml")
+    assert code == 2 and out == ""
+    assert err.startswith("vgc: error: ") and says in err
+    code, _, err = vgc_here(capsys, monkeypatch, tmp_path, "experiment", "report", "e-nothing")
+    assert code == 2 and "no experiment 'e-nothing'" in err

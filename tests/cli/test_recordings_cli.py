@@ -124,23 +124,30 @@ def test_compare_says_when_it_is_not_like_for_like(two_trials):
     assert not any("stiffness" in w for w in matched["warnings"]), matched["warnings"]
 
 
-def test_notes_and_tags_from_the_command_line_filter_the_listing(two_trials):
+def test_notes_and_tags_from_the_command_line_filter_the_listing(two_trials, capsys):
+    from vgc_cli.main import main
+
+    def here(*args: str) -> tuple[int, str, str]:  # in this process: no start-up per call
+        code = main(list(args))
+        out = capsys.readouterr()
+        return code, out.out, out.err
+
     pid = Path(two_trials["pid"]["recording"]).name
     vg = Path(two_trials["vg"]["recording"]).name
-    assert vgc("recordings", "tag", pid, "baseline", "day 1").returncode == 0
-    assert vgc("recordings", "tag", vg, "day 1").returncode == 0
-    note = vgc("recordings", "note", vg, "tip marker loose")
-    assert note.returncode == 0 and "tip marker loose" in note.stdout
-    listed = json.loads(vgc("recordings", "ls", "--tag", "day 1", "--json").stdout)
+    assert here("recordings", "tag", pid, "baseline", "day 1")[0] == 0
+    assert here("recordings", "tag", vg, "day 1")[0] == 0
+    code, out, _ = here("recordings", "note", vg, "tip marker loose")
+    assert code == 0 and "tip marker loose" in out
+    listed = json.loads(here("recordings", "ls", "--tag", "day 1", "--json")[1])
     assert {r["name"] for r in listed["recordings"]} == {pid, vg}
-    only = json.loads(vgc("recordings", "ls", "--search", "MARKER", "--json").stdout)
+    only = json.loads(here("recordings", "ls", "--search", "MARKER", "--json")[1])
     assert [r["name"] for r in only["recordings"]] == [vg]
     assert only["recordings"][0]["tags"] == ["day 1"]
-    removed = vgc("recordings", "tag", pid, "--remove", "baseline")
-    assert removed.returncode == 0 and "tags [day 1]" in removed.stdout
-    table = vgc("recordings", "ls", "--controller", "vg").stdout
+    code, out, _ = here("recordings", "tag", pid, "--remove", "baseline")
+    assert code == 0 and "tags [day 1]" in out
+    table = here("recordings", "ls", "--controller", "vg")[1]
     assert vg in table and pid not in table and "day 1" in table
-    bad = vgc("recordings", "tag", pid, "no;semicolons")
-    assert bad.returncode == 2 and "tags" in bad.stderr
-    missing = vgc("recordings", "note", "nothing.mcap", "x")
-    assert missing.returncode == 2 and "nothing.mcap" in missing.stderr
+    code, _, err = here("recordings", "tag", pid, "no;semicolons")
+    assert code == 2 and "tags" in err
+    code, _, err = here("recordings", "note", "nothing.mcap", "x")
+    assert code == 2 and "nothing.mcap" in err
