@@ -36,6 +36,10 @@ def test_the_wheel_holds_every_dashboard_file(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     web = {p.name for p in (ROOT / "web").iterdir() if p.is_file()}
     assert {f"server/dashboard/{n}" for n in web} <= names, sorted(names)[:20]
+    (meta,) = [n for n in names if n.endswith(".dist-info/METADATA")]
+    metadata = zipfile.ZipFile(wheel).read(meta).decode()
+    assert "License-Expression: MIT" in metadata  # PEP 639, not the deprecated table
+    assert any(n.endswith("licenses/LICENSE") for n in names)
 
 
 def test_an_installed_wheel_serves_the_dashboard_and_the_scene(wheel, tmp_path):
