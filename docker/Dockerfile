@@ -23,18 +23,19 @@ RUN groupadd --gid 1000 vgc \
     && mkdir -p /data/recordings \
     && chown vgc:vgc /data/recordings
 
-# Only what the package needs (pyproject's packages and its readme), not .venv or
-# recordings; the source is removed once installed, so only site-packages is imported.
+# Only what the package needs (pyproject's packages, its readme and licence, the
+# dashboard), not .venv or recordings; the source is removed once installed, so only
+# site-packages is imported.
 WORKDIR /tmp/vgc-lab-src
-COPY pyproject.toml README.md ./
+COPY pyproject.toml README.md LICENSE ./
 COPY vgc_core ./vgc_core
 COPY vgc_cli ./vgc_cli
 COPY server ./server
 COPY vgc_study ./vgc_study
+# The dashboard's static files: server/dashboard links to web/, so they are installed
+# with the package and served at / (no VGC_WEB_DIR needed).
+COPY web ./web
 RUN pip install . && cd / && rm -rf /tmp/vgc-lab-src
-# The dashboard's static files (served at /).
-COPY web /opt/vgc-lab/web
-ENV VGC_WEB_DIR=/opt/vgc-lab/web
 
 USER vgc
 WORKDIR /home/vgc

@@ -5,6 +5,7 @@ and `/viser/` (before, a wheel had no web files and `/` had no page)."""
 from __future__ import annotations
 
 import os
+import shutil
 import site
 import subprocess
 import sys
@@ -23,10 +24,21 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
-    """The wheel of this checkout, built once for the module."""
+    """The wheel of this checkout's tracked files (copied first: setuptools' build/
+    folder in the checkout could hold stale files), built once for the module."""
+    src = tmp_path_factory.mktemp("src")
+    tracked = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-z"], check=True,
+                             capture_output=True).stdout.decode().split("\0")  # fmt: skip
+    for name in filter(None, tracked):
+        source, target = ROOT / name, src / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if source.is_symlink():
+            os.symlink(os.readlink(source), target)
+        elif source.is_file():
+            shutil.copy2(source, target)
     out = tmp_path_factory.mktemp("dist")
     subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
-                    "--no-build-isolation", "-w", str(out), str(ROOT)],
+                    "--no-build-isolation", "-w", str(out), str(src)],
                    check=True, capture_output=True, timeout=300)  # fmt: skip
     (wheel,) = out.glob("vgc_lab-*.whl")
     return wheel
