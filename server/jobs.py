@@ -26,7 +26,7 @@ from pydantic import BaseModel, ValidationError
 
 from vgc_core import plan_trial, velocity_sensitivity, workspace_map
 from vgc_core.geometry import Geometry
-from vgc_core.paths import parse_waypoints_csv
+from vgc_core.paths import decimate_points, parse_waypoints_csv
 from vgc_core.recording import Recording, compare_recordings, comparison_figure, trial_series
 from vgc_core.spec import TrialSpec
 
@@ -120,8 +120,7 @@ def plan_preview(geometry: Geometry, body: bytes) -> bytes:
     spec = parse_body(TrialCreate, body).to_spec()
     plan = plan_trial(geometry, spec.build_path(), spec.rate_hz, spec.duration)
     controller = spec.build_controller(geometry, plan)  # checks the gains; matched on the plan
-    stride = max(1, int(math.ceil(plan.steps / PREVIEW_POINTS)))
-    pts = np.vstack([plan.x_desired[::stride], plan.x_desired[-1:]])
+    pts = decimate_points(plan.x_desired, PREVIEW_POINTS)
     length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
     return _json({"x_desired": pts, "duration_s": plan.duration_s, "steps": plan.steps,
                   "length_m": length, "start_config": plan.start_config,

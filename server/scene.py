@@ -24,6 +24,7 @@ import viser
 
 from vgc_core import Geometry, arm_frames, rod_polylines
 from vgc_core.backends.base import SampleBlock
+from vgc_core.paths import DRAWN_PATH_POINTS, decimate_points
 from vgc_core.recording.format import quaternion_xyzw
 
 from .replay import Replay, ReplayFrame
@@ -34,7 +35,6 @@ PLOT_WINDOW = 300
 """Points in each rolling plot (10 s at 30 Hz); fixed, because uPlot resends it all."""
 TRAIL_POINTS = 4000
 """Tip-trail capacity (at 100 Hz: 40 s of trail; older points are dropped)."""
-PATH_POINTS = 2000
 MAX_TICK_S = 0.25
 """The longest step of the replay clock between two frames, s (see render)."""
 
@@ -201,8 +201,7 @@ class ArmScene:
         """A trial begins: draw its whole desired path and clear the trail and plots.
         A replay on screen ends: the live robot always wins the scene."""
         self.stop_replay(redraw=False)
-        stride = max(1, int(math.ceil(len(desired_path) / PATH_POINTS)))
-        pts = np.vstack([desired_path[::stride], desired_path[-1:]])
+        pts = decimate_points(desired_path, DRAWN_PATH_POINTS)
         with self._lock:
             self._trail.clear()
             self._history.clear()
@@ -222,9 +221,8 @@ class ArmScene:
         if old is not None:
             old.close()
         first = replay.tracks[0].signals["x_desired"]
-        stride = max(1, int(math.ceil(len(first) / PATH_POINTS)))
         with self.server.atomic():
-            self.desired.points = _segments(np.vstack([first[::stride], first[-1:]]))
+            self.desired.points = _segments(decimate_points(first, DRAWN_PATH_POINTS))
             ghost = len(replay.tracks) > 1
             for node in self._ghost_nodes():
                 node.visible = ghost

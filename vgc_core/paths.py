@@ -35,6 +35,8 @@ import numpy as np
 from .errors import InvalidParameter
 
 __all__ = [
+    "decimate_points",
+    "DRAWN_PATH_POINTS",
     "Path",
     "PathSamples",
     "StepPath",
@@ -442,3 +444,18 @@ def default_path(kind: str) -> Path:
     if kind not in _DEFAULTS:
         raise InvalidParameter("path", kind, "one of " + ", ".join(_DEFAULTS))
     return _DEFAULTS[kind]()
+
+
+DRAWN_PATH_POINTS = 2000
+"""Most points of a desired path as drawn: the recording's /viz/path and the live
+3-D scene (a 10 s trial at 1 kHz has 10,000 steps; a line strip of 2,000 is smooth)."""
+
+
+def decimate_points(points: np.ndarray, limit: int) -> np.ndarray:
+    """At most ``limit`` + 1 rows of ``points``, evenly strided, the last row always
+    kept (and never twice): what every drawing and preview of a path sends."""
+    stride = max(1, int(math.ceil(len(points) / limit)))
+    kept = points[::stride]
+    if len(points) and (len(points) - 1) % stride:
+        kept = np.vstack([kept, points[-1:]])
+    return kept

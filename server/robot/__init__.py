@@ -14,9 +14,8 @@ only sends commands and shows the samples it receives.
 * ``child.py`` — the child: ``robot_main``, the trial's thread, the outbox.
 """
 
-from .child import decimate_path
 from .estop import EstopAck
 from .handle import RobotProcess
 from .messages import TrialStarted
 
-__all__ = ["RobotProcess", "TrialStarted", "EstopAck", "decimate_path"]
+__all__ = ["RobotProcess", "TrialStarted", "EstopAck"]

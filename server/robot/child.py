@@ -19,7 +19,6 @@ from __future__ import annotations
 import collections
 import dataclasses
 import gc
-import math
 import os
 import signal
 import tempfile
@@ -34,6 +33,7 @@ from vgc_core import ControlLoop
 from vgc_core.backends.base import Backend
 from vgc_core.backends.select import make_backend
 from vgc_core.errors import VgcError
+from vgc_core.paths import DRAWN_PATH_POINTS, decimate_points
 from vgc_core.spec import TrialSpec
 from vgc_core.trial import TrialRun, plan_spec, use_spec_noise, wire_trial
 
@@ -53,18 +53,10 @@ from .messages import (
     TrialStarted,
 )
 
-__all__ = ["robot_main", "PENDING_BLOCKS", "decimate_path"]
+__all__ = ["robot_main", "PENDING_BLOCKS"]
 
 PENDING_BLOCKS = 200
 """Blocks (2 s at 100 blocks/s) held for a web process that is not reading."""
-PATH_POINTS = 4000
-"""Desired-path points sent back for the scene (the whole plan stays here)."""
-
-
-def decimate_path(points: np.ndarray, limit: int) -> np.ndarray:
-    """At most ``limit`` + 1 rows of ``points``, evenly strided, the last row kept."""
-    stride = max(1, int(math.ceil(len(points) / limit)))
-    return np.vstack([points[::stride], points[-1:]])
 
 
 class _Outbox:
@@ -198,7 +190,7 @@ class _TrialRun:
                 loop.stop()
         plan = trial.plan
         name = trial.recording.name if trial.recording is not None else None
-        desired = decimate_path(plan.x_desired, PATH_POINTS)
+        desired = decimate_points(plan.x_desired, DRAWN_PATH_POINTS)  # what the scene draws
         self.outbox.reply(req, True, TrialStarted(name, plan.rate_hz, plan.steps, desired))
         self.scheduling.raised()  # the loop alone preempts the rest
         result = trial.run()  # the loop, then the recording's end (vgc_core.trial)

@@ -374,3 +374,19 @@ def test_load_csv_missing_file(tmp_path) -> None:
     assert info.value.name == "waypoints"
     assert "nope.csv" in str(info.value)
     assert "exists" in str(info.value)
+
+
+def test_decimation_keeps_the_ends_strides_evenly_and_never_repeats_the_last_row():
+    import numpy as np
+
+    from vgc_core.paths import decimate_points
+
+    pts = np.arange(10_001, dtype=float).reshape(-1, 1)
+    kept = decimate_points(pts, 2000)
+    assert len(kept) <= 2001 and kept[0, 0] == 0 and kept[-1, 0] == 10_000
+    assert len(np.unique(np.diff(kept[:-1, 0]))) == 1  # one stride
+    exact = decimate_points(np.arange(11, dtype=float).reshape(-1, 1), 5)
+    assert exact[:, 0].tolist() == [0, 3, 6, 9, 10]  # the last row once, even off-stride
+    on_stride = decimate_points(np.arange(10, dtype=float).reshape(-1, 1), 5)
+    assert on_stride[:, 0].tolist() == [0, 2, 4, 6, 8, 9]
+    assert decimate_points(pts[:3], 2000).tolist() == pts[:3].tolist()  # short: untouched

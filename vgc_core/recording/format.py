@@ -19,6 +19,7 @@ import orjson
 from ..backends.base import SampleBlock
 from ..geometry import Geometry
 from ..kinematics import arm_frames, rod_polylines
+from ..paths import DRAWN_PATH_POINTS, decimate_points
 
 __all__ = [
     "FORMAT_NAME",
@@ -211,12 +212,9 @@ def arm_scene(geometry: Geometry, config: np.ndarray, ns: int) -> bytes:
     return orjson.dumps({"deletions": [], "entities": [entity]})
 
 
-def path_scene(points: np.ndarray, ns: int, max_points: int = 2000) -> bytes:
+def path_scene(points: np.ndarray, ns: int, max_points: int = DRAWN_PATH_POINTS) -> bytes:
     """A /viz/path SceneUpdate: the desired tip path as one line strip."""
-    stride = max(1, int(math.ceil(len(points) / max_points)))
-    pts = points[::stride]
-    if len(points) and (len(points) - 1) % stride:
-        pts = np.vstack([pts, points[-1]])
+    pts = decimate_points(points, max_points)
     entity = _entity(ns, "desired_path", lines=[_line(pts, _color(0.3, 0.85, 0.4), 0.003)])
     return orjson.dumps({"deletions": [], "entities": [entity]})
 
