@@ -12,7 +12,7 @@ disagree about a trial.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 
 from .backends.base import Backend
@@ -23,7 +23,8 @@ from .paths import Path as DesiredPath
 from .planning import Limits, TrialPlan, plan_trial
 from .spec import TrialSpec
 
-__all__ = ["TrialRun", "wire_trial", "run_trial", "run_spec", "plan_spec", "use_spec_noise"]
+__all__ = ["TrialRun", "wire_trial", "run_trial", "run_spec", "prepare_spec", "plan_spec",
+           "use_spec_noise"]  # fmt: skip
 
 
 class TrialRun:
@@ -137,6 +138,31 @@ def plan_spec(backend: Backend, spec: TrialSpec, limits: Limits = Limits()) -> T
     return plan_trial(backend.geometry, spec.build_path(), spec.rate_hz, spec.duration, limits)
 
 
+def prepare_spec(
+    backend: Backend,
+    spec: TrialSpec,
+    *,
+    limits: Limits = Limits(),
+    subscribers: Iterable[Subscriber] = (),
+    realtime: bool = False,
+    recordings: Path | str | None = None,
+    labels: Mapping[str, str] | None = None,
+    before_wiring: Callable[[], None] | None = None,
+) -> TrialRun:
+    """Everything between a ``TrialSpec`` and a trial ready to run, in one place: the
+    simulator's noise, the plan, the controller (matched gains need the plan) and the
+    wiring. Raises UnreachablePath (nothing moves), InvalidParameter or
+    RecordingWriteError. ``before_wiring`` runs after planning, before the recorder's
+    thread starts (the robot process lowers its scheduling there)."""
+    use_spec_noise(backend, spec)
+    plan = plan_spec(backend, spec, limits)
+    controller = spec.build_controller(backend.geometry, plan)
+    if before_wiring is not None:
+        before_wiring()
+    return wire_trial(backend, plan, controller, realtime=realtime, recordings=recordings,
+                      subscribers=subscribers, labels=labels)  # fmt: skip
+
+
 def run_spec(
     backend: Backend,
     spec: TrialSpec,
@@ -151,15 +177,12 @@ def run_spec(
     gains matched to a PID use the plan's mean |Lambda| (``TrialSpec``). ``labels``
     go into the recording (an experiment's id and condition)."""
     path = spec.build_path()
-    use_spec_noise(backend, spec)
     try:
-        plan = plan_spec(backend, spec, limits)
+        trial = prepare_spec(backend, spec, limits=limits, subscribers=subscribers,
+                             realtime=realtime, recordings=recordings, labels=labels)  # fmt: skip
     except UnreachablePath as refusal:
         return TrialResult.rejected(str(refusal), _controller_or_paper(spec), path.to_dict(),
                                     backend.name, spec.rate_hz)  # fmt: skip
-    controller = spec.build_controller(backend.geometry, plan)
-    trial = wire_trial(backend, plan, controller, realtime=realtime, recordings=recordings,
-                       subscribers=subscribers, labels=labels)  # fmt: skip
     return trial.run()
 
 

@@ -35,7 +35,7 @@ from vgc_core.backends.select import make_backend
 from vgc_core.errors import VgcError
 from vgc_core.paths import DRAWN_PATH_POINTS, decimate_points
 from vgc_core.spec import TrialSpec
-from vgc_core.trial import TrialRun, plan_spec, use_spec_noise, wire_trial
+from vgc_core.trial import TrialRun, prepare_spec
 
 from ..realtime import Scheduling, name_process
 from ..settings import Settings
@@ -159,15 +159,13 @@ class _TrialRun:
                 self.loop.abort(reason)
 
     def _prepare(self) -> TrialRun:
-        spec = self.command.spec
-        use_spec_noise(self.backend, spec)
-        plan = plan_spec(self.backend, spec)
-        controller = spec.build_controller(self.backend.geometry, plan)
         recordings = self.settings.recordings if self.command.record else None
-        if recordings is not None:
-            self.scheduling.background()  # the recorder's writer thread inherits it
-        return wire_trial(self.backend, plan, controller, realtime=True, recordings=recordings,
-                          labels=self.command.labels)  # fmt: skip
+        return prepare_spec(
+            self.backend, self.command.spec, realtime=True, recordings=recordings,
+            labels=self.command.labels,
+            # planned at ordinary priority; the recorder's writer thread inherits this
+            before_wiring=self.scheduling.background if recordings is not None else None,
+        )  # fmt: skip
 
     def _run(self) -> None:
         self.scheduling.normal()  # planning and the recorder's thread: ordinary work
@@ -340,10 +338,8 @@ def _warm_up(backend: Backend) -> None:
     )  # the same compiled paths
     for kind, rule in (("pid", None), ("vg", "matched")):
         spec = TrialSpec(path="step", controller=kind, duration_s=0.05, vg_gains=rule)
-        plan = plan_spec(sim, spec)
-        controller = spec.build_controller(sim.geometry, plan)
         with tempfile.TemporaryDirectory() as tmp:
-            wire_trial(sim, plan, controller, recordings=Path(tmp)).run()
+            prepare_spec(sim, spec, recordings=Path(tmp)).run()
 
 
 def _config(backend: Backend) -> list[float]:

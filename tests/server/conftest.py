@@ -54,6 +54,7 @@ def start_server(tmp_path: Path, *extra: str, env: dict[str, str] | None = None)
         stdout=log, stderr=subprocess.STDOUT, text=True,
         env=None if env is None else {**os.environ, **env},
     )  # fmt: skip
+    log.close()  # the server writes through its own descriptor; this one is not needed
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
