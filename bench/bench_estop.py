@@ -105,13 +105,19 @@ def _one_stop(server, c: httpx.Client, diagnose: bool) -> tuple[float, float, fl
     try:
         sent, answer, answered = estop_raw(server.port, 8.0 if diagnose else 30.0)
     except EstopTimeout as err:
-        seen = _diagnosis(server, err.local_port) if diagnose else ""
-        done = wait_status(c, trial["id"], timeout=60)
+        if diagnose:  # printed at once: the server may not answer anything else now
+            print(f"  LOST STOP ({err}); what the kernel and the stacks show now:\n"
+                  f"{_diagnosis(server, err.local_port)}", flush=True)  # fmt: skip
+        try:
+            done = wait_status(c, trial["id"], timeout=60)
+        except (httpx.HTTPError, AssertionError) as late:
+            raise LostStop(f"{err}; and the server did not answer for the trial's status "
+                           f"either ({type(late).__name__}): a stall, not one lost "
+                           "connection") from None  # fmt: skip
         landed = done["status"] == "aborted" and done["result"]["reason"] == "emergency stop"
         raise LostStop(
             f"{err}; the trial ended {done['status']} ({done['result']['reason']}): "
             + ("the stop reached the robot process" if landed else "the stop did NOT land")
-            + (f"\n{seen}" if seen else "")
         ) from None
     done = wait_status(c, trial["id"], timeout=60)
     assert done["status"] == "aborted", done
@@ -164,7 +170,7 @@ def measure(
     zeroed, answered, last = [], [], []
     lost = 0
     try:
-        with httpx.Client(base_url=server.url, timeout=120) as c:
+        with httpx.Client(base_url=server.url, timeout=30) as c:
             for _ in range(stops):
                 try:
                     z, a, s = _one_stop(server, c, diagnose)

@@ -323,12 +323,17 @@ class RobotProcess:
                 done.set_result(cached[1])
                 return done
             future = self._describing
-            if future is None or future.done():
+            asked = future is None or future.done()
+            if asked:
                 child = self._child
                 if child is None or not child.alive:
                     raise RobotProcessDied("the robot process is not running")
                 future = self._describing = child.request(Describe)
-                future.add_done_callback(self._remember)
+        if asked:
+            # Outside the lock: an answer that is already there runs the callback here,
+            # at once, and the callback takes the lock (issue 12: inside it, this
+            # deadlocked the event loop, and with it every request and the e-stop).
+            future.add_done_callback(self._remember)
         return future
 
     @property

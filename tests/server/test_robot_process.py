@@ -163,3 +163,36 @@ def test_serve_refuses_a_bad_plant_option_with_a_sentence(tmp_path):
     r = subprocess.run([sys.executable, "-m", "vgc_cli", "serve", "--plant-option", "banana=1"],
                        capture_output=True, text=True, timeout=60)  # fmt: skip
     assert r.returncode != 0 and "banana" in r.stderr and "friction" not in r.stdout
+
+
+def test_an_answer_that_arrives_before_its_callback_does_not_deadlock_the_server(tmp_path):
+    """The cause of issue 12's lost emergency stops, caught with py-spy: when the robot
+    process answered a Describe before ``describe_future`` had added its done-callback,
+    the callback ran at once in the event loop's thread and took ``_describe_lock``,
+    which that thread already held: the event loop stopped for good (every request,
+    the emergency stop included, accepted by the kernel and never answered). Here the
+    answer is always already there when the callback is added."""
+    import threading
+    from concurrent.futures import Future
+
+    from server.robot import RobotProcess
+    from server.settings import Settings
+
+    class AnswersAtOnce:
+        alive = True
+
+        def request(self, _make, **_kw) -> Future:
+            done: Future = Future()
+            done.set_result({"config": [0.0] * 4})
+            return done
+
+    robot = RobotProcess(Settings(recordings=tmp_path), lambda *a: None, lambda *a: None)
+    robot._child = AnswersAtOnce()
+    got: list = []
+    worker = threading.Thread(target=lambda: got.append(robot.describe_future(0).result(1)),
+                              daemon=True)  # fmt: skip
+    worker.start()
+    worker.join(5)
+    assert not worker.is_alive(), "describe_future deadlocked on its own lock"
+    assert got == [{"config": [0.0] * 4}]
+    assert robot.describe_future(10).result(1) == got[0]  # and the answer was cached
