@@ -453,9 +453,10 @@ DRAWN_PATH_POINTS = 2000
 
 def decimate_points(points: np.ndarray, limit: int) -> np.ndarray:
     """At most ``limit`` + 1 rows of ``points``, evenly strided, the last row always
-    kept (and never twice): what every drawing and preview of a path sends."""
+    kept (and never twice), as a contiguous copy: what every drawing and preview of a
+    path sends."""
     stride = max(1, int(math.ceil(len(points) / limit)))
     kept = points[::stride]
     if len(points) and (len(points) - 1) % stride:
         kept = np.vstack([kept, points[-1:]])
-    return kept
+    return np.ascontiguousarray(kept)  # a strided view would not encode (orjson)

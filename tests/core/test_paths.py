@@ -389,4 +389,7 @@ def test_decimation_keeps_the_ends_strides_evenly_and_never_repeats_the_last_row
     assert exact[:, 0].tolist() == [0, 3, 6, 9, 10]  # the last row once, even off-stride
     on_stride = decimate_points(np.arange(10, dtype=float).reshape(-1, 1), 5)
     assert on_stride[:, 0].tolist() == [0, 2, 4, 6, 8, 9]
+    ends_on_stride = decimate_points(np.arange(9, dtype=float).reshape(-1, 1), 5)
+    assert ends_on_stride[:, 0].tolist() == [0, 2, 4, 6, 8]
+    assert ends_on_stride.flags["C_CONTIGUOUS"]  # a strided view fails to encode (orjson)
     assert decimate_points(pts[:3], 2000).tolist() == pts[:3].tolist()  # short: untouched
