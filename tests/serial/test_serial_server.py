@@ -16,7 +16,10 @@ pytestmark = pytest.mark.usefixtures("compiled_kernels")
 
 
 def test_the_server_drives_the_rig_and_recovers_from_a_board_fault(tmp_path):
-    with rig_process("--tcp", "--fault", "board-fault=1.0") as (address, _rig):
+    # The fault comes 2.5 s after the first motion command, well inside the 6 s trial: at
+    # 1.0 s a loaded machine could take that long between the holding voltages and the
+    # first step, and the fault then landed "before the first step" (seen once in CI).
+    with rig_process("--tcp", "--fault", "board-fault=2.5") as (address, _rig):
         assert re.fullmatch(r"socket://127\.0\.0\.1:\d+", address)
         server = start_server(tmp_path, "--backend", "serial", "--serial-port", address,
                               *RELAXED)  # fmt: skip
@@ -25,7 +28,7 @@ def test_the_server_drives_the_rig_and_recovers_from_a_board_fault(tmp_path):
                 robot = c.get("/api/robot").json()
                 assert robot["backend"] == "serial" and robot["description"]["port"] == address
                 first = c.post("/api/trials", json={"path": {"kind": "circle"},
-                                                    "duration_s": 4}).json()  # fmt: skip
+                                                    "duration_s": 6}).json()  # fmt: skip
                 first = wait_status(c, first["id"], timeout=60)
                 assert first["status"] == "aborted"
                 assert "fault (DRIVE)" in first["result"]["reason"]  # in words, for the UI
