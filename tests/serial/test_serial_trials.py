@@ -42,8 +42,10 @@ def test_the_circle_runs_on_the_virtual_rig_and_is_recorded_as_serial(tmp_path, 
     assert result["backend"] == "serial" and result["steps"] == 4000
     # It followed the 80 mm circle: on the simulator PID's RMS error is 2.9 mm; over the
     # rig it is larger (noisy 80 Hz tracker, 1 um encoders, one period of latency, and a
-    # late step on a busy machine holds a voltage for several periods).
-    assert result["rms_error_m"] < 0.006 and result["max_error_m"] < 0.04
+    # late step on a busy machine holds a voltage for several periods: VG's reached 6.06 mm
+    # in one loaded clean-clone run). Following the circle, not a tracking figure: a servo
+    # that does not follow it is off by tens of mm.
+    assert result["rms_error_m"] < 0.010 and result["max_error_m"] < 0.04
     with Recording.open(result["recording"]) as rec:
         assert rec.metadata["backend"] == "serial" and rec.status == "completed"
         states = [m for _t, m in rec.messages(TOPIC_STATE)]
