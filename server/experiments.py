@@ -273,12 +273,7 @@ class ExperimentQueue:
     def _run_one(self, state: ExperimentState, rec: RunRecord) -> None:
         exp = state.experiment
         spec = exp.spec_for(rec.run)
-        cond = exp.conditions[rec.run.condition]
-        labels = {"experiment": state.id, "experiment_name": exp.name,
-                  "condition": cond.label, "repeat": str(rec.run.repeat),
-                  "run": str(rec.run.index)}  # fmt: skip
-        if rec.run.seed is not None:
-            labels["noise_seed"] = str(rec.run.seed)
+        labels = exp.labels_for(rec.run, state.id)
         trial = None
         while trial is None:
             try:

@@ -90,11 +90,7 @@ def _run_here(definition, recordings: Path, plant=None, dynamics=None):
     try:
         for rec in state.records:
             cond = exp.conditions[rec.run.condition]
-            labels = {"experiment": state.id, "experiment_name": exp.name,
-                      "condition": cond.label, "repeat": str(rec.run.repeat),
-                      "run": str(rec.run.index)}  # fmt: skip
-            if rec.run.seed is not None:
-                labels["noise_seed"] = str(rec.run.seed)
+            labels = exp.labels_for(rec.run, state.id)
             rec.status = "running"
             sim = Simulator(plant=plant, dynamics=dynamics)
             result = run_spec(sim, exp.spec_for(rec.run), labels=labels,

@@ -153,6 +153,15 @@ class Experiment:
             return spec
         return dataclasses.replace(spec, noise=dataclasses.replace(self.noise, seed=run.seed))
 
+    def labels_for(self, run: ScheduledRun, experiment_id: str) -> dict[str, str]:
+        """The ``labels`` record of ``run``'s recording (docs/recording-format.md)."""
+        labels = {"experiment": experiment_id, "experiment_name": self.name,
+                  "condition": self.conditions[run.condition].label,
+                  "repeat": str(run.repeat), "run": str(run.index)}  # fmt: skip
+        if run.seed is not None:
+            labels["noise_seed"] = str(run.seed)
+        return labels
+
     def pairs(self) -> list[tuple[int, int]]:
         """(PID condition, VG condition) index pairs that differ only in the controller."""
         out = []
