@@ -152,7 +152,8 @@ def test_the_rod_speed_limit_trips_at_its_value_not_beyond(tmp_path):
     found = re.search(r"a rod moved at ([0-9.e-]+) m/s \(limit ([0-9.e-]+) m/s\)", result.reason)
     assert found, result.reason
     assert float(found.group(2)) == limit
-    assert limit < float(found.group(1)) <= 3 * limit, result.reason
+    # >=: a speed just over the limit prints as the limit at four significant digits
+    assert limit <= float(found.group(1)) <= 3 * limit, result.reason
 
 
 def test_an_emergency_stop_during_the_handshake_ends_it_before_anything_moves(tmp_path):

@@ -426,7 +426,7 @@ class SerialRobot:
         )
         speed = float(np.max(np.abs(self._rods - previous))) / max(elapsed, dt)
         if speed > self.limits.rod_speed_m_s:
-            raise BackendFault(f"a rod moved at {speed:.3g} m/s (limit "
+            raise BackendFault(f"a rod moved at {speed:.4g} m/s (limit "
                                f"{self.limits.rod_speed_m_s:g} m/s): stopped")  # fmt: skip
         return lam, kp, kd
 
