@@ -23,6 +23,7 @@ from .docs import document_bodies, mount_docs
 from .experiment_models import ExperimentCreate
 from .experiments import ExperimentQueue
 from .models import RecordingPatch, TrialCreate
+from .robot import HEARTBEAT_PERIOD_S
 from .routers import (
     analysis,
     experiments,
@@ -47,6 +48,13 @@ from .work import WorkPool
 __all__ = ["create_app"]
 
 
+async def _heartbeat(manager: TrialManager) -> None:
+    """Tell the robot process, every HEARTBEAT_PERIOD_S, that this event loop runs."""
+    while True:
+        manager.robot.heartbeat()
+        await asyncio.sleep(HEARTBEAT_PERIOD_S)
+
+
 def create_app(settings: Settings) -> FastAPI:
     """The app with its guard, routers, error handlers and lifespan."""
 
@@ -54,6 +62,9 @@ def create_app(settings: Settings) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         app.state.hub.bind(asyncio.get_running_loop())
         manager: TrialManager = app.state.manager
+        # From the event loop itself: if it stalls, the beats stop and the robot process
+        # aborts a running trial (server/robot/estop.py).
+        heartbeat = asyncio.create_task(_heartbeat(manager), name="robot-heartbeat")
         await asyncio.to_thread(manager.open)
         scene = None
         if settings.scene:  # the geometry comes from the robot process
@@ -78,6 +89,7 @@ def create_app(settings: Settings) -> FastAPI:
             app.state.work.close()
             if scene is not None:
                 await asyncio.to_thread(scene.close)
+            heartbeat.cancel()
 
     app = FastAPI(
         title="vgc-lab",

@@ -48,6 +48,9 @@ class Settings:
     """Largest request body; a larger one is refused with 413 before it is read."""
     body_timeout_s: float = 30.0
     """A request body must arrive completely within this time (408 otherwise)."""
+    heartbeat_timeout_s: float = 2.0
+    """The robot process aborts a running trial when the server's event loop has sent no
+    heartbeat for this long (a deadlocked or stopped web process cannot press stop)."""
     shutdown_grace_s: float = 3.0
     """On SIGTERM/SIGINT the robot stops at once; open connections get this long."""
     telemetry_hz: float = 30.0
@@ -77,6 +80,9 @@ class Settings:
             value = getattr(self, name)
             if not isinstance(value, int | float) or not 0.1 <= value <= 3600:
                 raise InvalidParameter(name, value, "from 0.1 to 3600 s")
+        value = self.heartbeat_timeout_s
+        if not isinstance(value, int | float) or not 0.5 <= value <= 60:
+            raise InvalidParameter("heartbeat_timeout_s", value, "from 0.5 to 60 s")
         for name in self.allowed_hosts:
             if not isinstance(name, str) or not name or any(c in name for c in "/:@ "):
                 raise InvalidParameter("allowed_host", name, "a host name such as robot-pc.lab")

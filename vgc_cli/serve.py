@@ -40,6 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )  # fmt: skip
     p.add_argument("--body-timeout", type=float, default=30.0, metavar="S",
                    help="a request body must arrive within S seconds (default 30)")  # fmt: skip
+    p.add_argument("--heartbeat-timeout", type=float, default=2.0, metavar="S",
+                   help="the robot process aborts a running trial when the server has "
+                        "not said it is alive for S seconds (default 2)")  # fmt: skip
     p.add_argument(
         "--no-scene",
         dest="scene",
@@ -80,7 +83,8 @@ def execute(args: argparse.Namespace) -> int:
             token=_token(args), serial_port=args.serial_port, watchdog_ms=args.watchdog_ms,
             reply_timeout_ms=args.reply_timeout_ms, scene=args.scene,
             rod_speed_limit=args.rod_speed_limit, allowed_hosts=tuple(args.allowed_host),
-            body_timeout_s=args.body_timeout, **simulated,
+            body_timeout_s=args.body_timeout, heartbeat_timeout_s=args.heartbeat_timeout,
+            **simulated,
         )  # fmt: skip
     except InvalidParameter as err:
         return fail(str(err))

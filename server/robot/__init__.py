@@ -14,8 +14,8 @@ only sends commands and shows the samples it receives.
 * ``child.py`` — the child: ``robot_main``, the trial's thread, the outbox.
 """
 
-from .estop import EstopAck
+from .estop import HEARTBEAT_PERIOD_S, EstopAck
 from .handle import RobotProcess
 from .messages import TrialStarted
 
-__all__ = ["RobotProcess", "TrialStarted", "EstopAck"]
+__all__ = ["RobotProcess", "TrialStarted", "EstopAck", "HEARTBEAT_PERIOD_S"]

@@ -3,7 +3,8 @@
 ``robot_main`` runs in the child. Its threads:
 
 * ``robot-estop`` (the loop's priority): waits on the emergency-stop channel and, the
-  moment a stop arrives, zeroes the outputs and aborts the trial (``estop.py``);
+  moment a stop arrives, zeroes the outputs and aborts the trial (``estop.py``); it
+  also aborts a trial when the web process's heartbeats stop (a stalled event loop);
 * the main thread (the loop's priority): receives commands and answers them;
 * ``trial-<id>``: plans (ordinary priority), then runs the control loop (raised);
 * ``robot-outbox`` and the recorder's writer (background priority): send events to the
@@ -229,6 +230,19 @@ class _Robot:
             backend.zero_outputs()  # also when no loop exists yet (planning, a handshake)
         return applies
 
+    def supervision_lost(self, reason: str) -> None:
+        """The web process stopped sending heartbeats: abort the running trial (planning
+        included) and zero the outputs; nothing when no trial runs (an idle robot is
+        not driven, and a serial session must not be ended for nothing)."""
+        with self.lock:
+            run = self.run
+            applies = run is not None and run.active
+            backend = self.backend
+        if applies:
+            run.abort(reason)
+            if backend is not None:
+                backend.zero_outputs()
+
     def start(self, command: StartTrial) -> None:
         with self.lock:
             if self.run is not None and self.run.active:
@@ -284,7 +298,9 @@ def robot_main(settings: Settings, commands: Connection, events: Connection,
     scheduling = Scheduling()
     outbox = _Outbox(events, scheduling)
     robot = _Robot(settings, outbox, scheduling)
-    EstopListener(*estop, handle=robot.emergency_stop, on_start=scheduling.raised)
+    EstopListener(*estop, handle=robot.emergency_stop, on_start=scheduling.raised,
+                  on_silence=robot.supervision_lost,
+                  silence_s=settings.heartbeat_timeout_s)  # fmt: skip
     why_end = "the server process ended"
     try:
         robot.backend = make_backend(

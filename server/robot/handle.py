@@ -383,6 +383,14 @@ class RobotProcess:
             return True  # nothing was ever started: nothing is driven
         return child.estop.trigger(seq, reason)
 
+    def heartbeat(self) -> None:
+        """Tell the robot process the caller (the server's event loop) is alive. Never
+        blocks; once beats have begun, a trial running through a silence longer than
+        ``Settings.heartbeat_timeout_s`` is aborted by the robot process itself."""
+        child = self._child
+        if child is not None:
+            child.estop.beat()
+
     def estop_ack(self, seq: int) -> EstopAck | None:
         """The robot process's acknowledgement of emergency stop ``seq``, if any yet."""
         child = self._child

@@ -182,3 +182,28 @@ def test_the_emergency_stop_with_no_trial_says_so(server):
     r = httpx.post(server.url + "/api/estop", timeout=10).json()
     assert r["outputs_zeroed"] is True and r["trial"] is None
     assert "no trial" in r["message"]
+
+
+def test_a_stalled_server_process_cannot_leave_a_trial_running(server):
+    """The web process stops (SIGSTOP: as a deadlocked event loop, it is alive and
+    answers nothing, and its robot process is healthy). Its heartbeats stop, and the
+    robot process aborts the trial itself, about the heartbeat timeout (2 s) later."""
+    with server.client() as c:
+        trial = c.post("/api/trials", json={"path": {"kind": "circle"}, "duration_s": 30}).json()
+        wait_trial_time(c, trial["id"], 1.0)
+    t_stall = time.time_ns()
+    os.kill(server.proc.pid, signal.SIGSTOP)
+    try:
+        time.sleep(4.0)
+    finally:
+        os.kill(server.proc.pid, signal.SIGCONT)
+    with server.client() as c:
+        done = wait_status(c, trial["id"], timeout=60)
+    assert done["status"] == "aborted", done
+    assert "no heartbeat" in done["result"]["reason"], done["result"]
+    rec = Recording.open(server.recordings / trial["recording"])
+    assert rec.status == "aborted" and "no heartbeat" in rec.end["reason"]
+    stopped_after = (int(rec.metadata["start_time_ns"]) + rec.state().t[-1] * 1e9 - t_stall) / 1e9
+    # At least the timeout less one beat period (the last beat came before the stall);
+    # at most the timeout, a quarter of it (the check interval) and BOUND_S.
+    assert 1.7 < stopped_after < 2.5 + BOUND_S, f"aborted {stopped_after:.3f} s after the stall"
