@@ -16,17 +16,19 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from vgc_core import Controller, PIDGains, StepPath, UnreachablePath
 
-from .contract import Section, claim, md_table, num, pct, sci, verdict
+from .contract import Claim, Section, Verdict, claim, md_table, num, pct, sci, verdict
 from .figures import pyplot, save
 from .metrics import SETTLING_BAND, StepMetrics, rank_correlation, step_metrics
 from .simulate import TrialRun, run_series
 
-__all__ = ["run", "CASES", "StepCase", "measure_step"]
+__all__ = ["run", "measure", "render_section", "SmallMovesResults", "CASES", "StepCase",
+           "measure_step"]  # fmt: skip
 
 PI = math.pi
 GAINS_332 = PIDGains(kp=200.0, ki=25.0, kd=4.0)
@@ -144,8 +146,35 @@ def _trend(rho: float) -> str:
     return "grows with |Λ|" if rho > 0 else "falls as |Λ| grows"
 
 
+@dataclass(frozen=True)
+class SmallMovesResults:
+    """Every number experiment 2 reports, measured by ``measure`` and only read by the
+    rendering functions, so that the text can change without re-running the moves."""
+
+    duration_s: float
+    """Record length of each move from its start, s (a move that does not settle counts so)."""
+    n_sweep: int
+    """Values per bending angle in the sweep (n_sweep² start configurations, two directions)."""
+    outcomes: dict[str, StepOutcome]
+    """The paper's four moves by ``StepCase.name``, in ``CASES`` order."""
+    sweep: list[dict[str, Any]]
+    """Completed sweep moves: start, direction, lambda, overshoot (%), settling (s), mean_S (m²)."""
+    skipped: int
+    """Sweep moves refused (unreachable) or that did not complete."""
+    rho: dict[str, float]
+    """Spearman rank correlation (-) with |Λ| at the start: overshoot, settling, mean_S."""
+
+
 def run(quick: bool, figures_dir: Path) -> Section:
     """The paper's four small moves and a sweep of start configurations."""
+    r = measure(quick)
+    figures = [_response_figure(r.outcomes, figures_dir), _sweep_figure(r.sweep, figures_dir)]
+    return render_section(r, figures)
+
+
+def measure(quick: bool) -> SmallMovesResults:
+    """Run the four moves and the sweep, and correlate the sweep's measures with |Λ|;
+    nothing here writes text or files, so the rendering can be tested on its own."""
     duration = 1.0 if quick else 3.0
     n_sweep = 3 if quick else 7
     outcomes = {c.name: measure_step(c.start, c.direction, c.gains, duration) for c in CASES}
@@ -163,7 +192,6 @@ def run(quick: bool, figures_dir: Path) -> Section:
             sweep.append({"start": start, "direction": d, "lambda": o.lambda0,
                           "overshoot": o.metrics.overshoot_percent,
                           "settling": o.metrics.settling_time_s, "mean_S": o.mean_S})  # fmt: skip
-    figures = [_response_figure(outcomes, figures_dir), _sweep_figure(sweep, figures_dir)]
     lam = [r["lambda"] for r in sweep]
     rho = {
         "overshoot": rank_correlation(lam, [r["overshoot"] for r in sweep]),
@@ -171,65 +199,66 @@ def run(quick: bool, figures_dir: Path) -> Section:
             lam, [r["settling"] if r["settling"] is not None else duration for r in sweep]),
         "mean_S": rank_correlation(lam, [r["mean_S"] for r in sweep]),
     }  # fmt: skip
+    return SmallMovesResults(duration_s=duration, n_sweep=n_sweep, outcomes=outcomes,
+                             sweep=sweep, skipped=skipped, rho=rho)  # fmt: skip
+
+
+def render_section(r: SmallMovesResults, figures: list[str]) -> Section:
+    """The section the report prints, from measured numbers only (``figures``: the PNG
+    names already written), so that a change of wording needs no re-run."""
+    return Section(title="Small moves with fixed PID gains (Sec. 3.3.2, 3.3.3)",
+                   markdown=_markdown(r), claims=_claims(r), figures=figures,
+                   conclusions=_conclusions(r), data=_data(r), verdicts=_verdicts(r),
+                   findings=_findings(r))  # fmt: skip
+
+
+def _worse_on_both(a: StepOutcome, b: StepOutcome) -> str:
+    """'yes' if move ``b`` overshoots more AND has the higher mean S than move ``a``: the
+    paper's 'more overshoot and oscillation' needs both."""
+    return "yes" if (b.metrics.overshoot_percent > a.metrics.overshoot_percent
+                     and (b.mean_S or 0) > (a.mean_S or 0)) else "no"  # fmt: skip
+
+
+def _markdown(r: SmallMovesResults) -> str:
+    """The protocol with the choices that are ours, the four moves, and the sweep's
+    correlations with |Λ| (the trend two pairs of moves cannot show)."""
     rows = []
     for c in CASES:
-        o = outcomes[c.name]
-        g = c.gains
-        rows.append(
-            [
-                c.name,
-                f"{g.kp:g} / {g.ki:g} / {g.kd:g}",
-                num(o.lambda0),
-                pct(o.metrics.overshoot_percent),
-                _settle(o.metrics, duration),
-                f"{o.metrics.final_error_m * 1000:.3f}",
-                sci(o.mean_S),
-                sci(o.max_S),
-            ]
-        )
-    p1, p2 = outcomes[CASES[0].name], outcomes[CASES[1].name]
-    ax_, ay_ = outcomes[CASES[2].name], outcomes[CASES[3].name]
-    md = (
+        o, g = r.outcomes[c.name], c.gains
+        rows.append([c.name, f"{g.kp:g} / {g.ki:g} / {g.kd:g}", num(o.lambda0),
+                     pct(o.metrics.overshoot_percent), _settle(o.metrics, r.duration_s),
+                     f"{o.metrics.final_error_m * 1000:.3f}", sci(o.mean_S),
+                     sci(o.max_S)])  # fmt: skip
+    moves = md_table(["move", "kp / ki / kd", "|Λ| at start", "overshoot", "settling",
+                      "error at end (mm)", "mean S (m²)", "max S (m²)"], rows)  # fmt: skip
+    trend = md_table(["measure", "ρ with |Λ|", "reading"],
+                     [[k, num(v, 3), _trend(v)] for k, v in r.rho.items()])  # fmt: skip
+    return (
         "Protocol (paper): 0.01 m in 0.1 s, gains as listed, one start point per move. "
-        f"Chosen where the paper is silent: a minimum-jerk move, a {duration:g} s record "
+        f"Chosen where the paper is silent: a minimum-jerk move, a {r.duration_s:g} s record "
         f"from the start of the move, settling = staying within {SETTLING_BAND:.0%} of the "
         "move (0.5 mm) of the target, overshoot = the largest travel along the move beyond "
         "10 mm, S over the whole record (10 ms samples, m = 5).\n\n"
-        + md_table(
-            [
-                "move",
-                "kp / ki / kd",
-                "|Λ| at start",
-                "overshoot",
-                "settling",
-                "error at end (mm)",
-                "mean S (m²)",
-                "max S (m²)",
-            ],
-            rows,
-        )  # fmt: skip
-        + f"\n**Sweep** ({len(sweep)} moves, {skipped} refused or unfinished): start "
-        f"configurations β1, β2 ∈ [−π/12, π/12] ({n_sweep} values each, α = 0), moves "
+        + moves
+        + f"\n**Sweep** ({len(r.sweep)} moves, {r.skipped} refused or unfinished): start "
+        f"configurations β1, β2 ∈ [−π/12, π/12] ({r.n_sweep} values each, α = 0), moves "
         "along +X and +Y, the Sec. 3.3.2 gains; a move that does not settle counts with "
-        "the record length. Spearman rank correlation with |Λ| at the start:\n\n"
-        + md_table(
-            ["measure", "ρ with |Λ|", "reading"],
-            [[k, num(v, 3), _trend(v)] for k, v in rho.items()],
-        )  # fmt: skip
+        "the record length. Spearman rank correlation with |Λ| at the start:\n\n" + trend
     )
 
-    def more(a: StepOutcome, b: StepOutcome) -> str:
-        return "yes" if (b.metrics.overshoot_percent > a.metrics.overshoot_percent
-                         and (b.mean_S or 0) > (a.mean_S or 0)) else "no"  # fmt: skip
 
-    claims = [
+def _claims(r: SmallMovesResults) -> list[Claim]:
+    """The claims table's rows: the paper's two pairs of moves and the premise of VG."""
+    p1, p2, ax_, ay_ = (r.outcomes[c.name] for c in CASES)
+    rho, sweep = r.rho, r.sweep
+    return [
         claim("point 2 (|Λ| 4.3x higher) overshoots and oscillates more than point 1 "
               "under the same PID (3.3.2, Fig. 5)", "yes: 'obvious overshoot and "
               "oscillations' at point 2, point 1 'stabler and slower'",
               f"overshoot {pct(p1.metrics.overshoot_percent)} vs "
               f"{pct(p2.metrics.overshoot_percent)}, mean S {sci(p1.mean_S)} vs "
               f"{sci(p2.mean_S)} m²; |Λ| {num(p1.lambda0)} vs {num(p2.lambda0)}",
-              f"point 2 worse on both: {more(p1, p2)}; |Λ2| / |Λ1| = "
+              f"point 2 worse on both: {_worse_on_both(p1, p2)}; |Λ2| / |Λ1| = "
               f"{p2.lambda0 / p1.lambda0:.2f} (paper 4.34)",
               "our points 1 and 2 have nearly equal |Λ| (experiment 1)"),
         claim("at point A the move along Y (|Λ| 2.7x higher) is rougher than along X "
@@ -237,7 +266,7 @@ def run(quick: bool, figures_dir: Path) -> Section:
               f"overshoot {pct(ax_.metrics.overshoot_percent)} vs "
               f"{pct(ay_.metrics.overshoot_percent)}, mean S {sci(ax_.mean_S)} vs "
               f"{sci(ay_.mean_S)} m²; |Λ| {num(ax_.lambda0)} vs {num(ay_.lambda0)}",
-              f"Y worse on both: {more(ax_, ay_)}; |Λy| / |Λx| = "
+              f"Y worse on both: {_worse_on_both(ax_, ay_)}; |Λy| / |Λx| = "
               f"{ay_.lambda0 / ax_.lambda0:.2f} (paper 2.67)", ""),
         claim("with fixed gains, oscillation grows with |Λ| (3.3, the premise of VG)",
               "yes (two pairs of moves)",
@@ -245,24 +274,38 @@ def run(quick: bool, figures_dir: Path) -> Section:
               f"{num(rho['overshoot'], 3)} over {len(sweep)} moves",
               _trend(rho["mean_S"]) + " (mean S)", "sweep of start configurations"),
     ]  # fmt: skip
-    conclusions = [
+
+
+def _conclusions(r: SmallMovesResults) -> list[str]:
+    """Whether the sweep supports the paper's premise, in one measured sentence."""
+    rho = r.rho
+    return [
         f"With fixed PID gains, mean S of a small move {_trend(rho['mean_S'])} "
         f"(ρ = {num(rho['mean_S'], 3)}) and overshoot {_trend(rho['overshoot'])} "
-        f"(ρ = {num(rho['overshoot'], 3)}) over {len(sweep)} moves from different "
+        f"(ρ = {num(rho['overshoot'], 3)}) over {len(r.sweep)} moves from different "
         "configurations and directions; the paper's premise is "
         + ("supported." if rho["mean_S"] >= 0.3 else "not supported by our model.")
     ]
-    data = {"cases": {n: {"lambda": o.lambda0, "overshoot": o.metrics.overshoot_percent,
+
+
+def _data(r: SmallMovesResults) -> dict[str, object]:
+    """``Section["data"]``: the numbers behind the text, for tests and reuse."""
+    return {"cases": {n: {"lambda": o.lambda0, "overshoot": o.metrics.overshoot_percent,
                           "settling": o.metrics.settling_time_s, "mean_S": o.mean_S,
-                          "max_S": o.max_S} for n, o in outcomes.items()},
-            "sweep": sweep, "rho": rho}  # fmt: skip
-    worse_y = more(ax_, ay_) == "yes"
-    premise = rho["mean_S"]
-    verdicts = [
+                          "max_S": o.max_S} for n, o in r.outcomes.items()},
+            "sweep": r.sweep, "rho": r.rho}  # fmt: skip
+
+
+def _verdicts(r: SmallMovesResults) -> list[Verdict]:
+    """Experiment 2's rows of the opening table, decided from its numbers."""
+    p1, p2, ax_, ay_ = (r.outcomes[c.name] for c in CASES)
+    worse_y = _worse_on_both(ax_, ay_) == "yes"
+    premise = r.rho["mean_S"]
+    return [
         verdict(
             "with fixed gains, oscillation grows with |Λ| (Sec. 3.3: the premise of VG)",
             "yes (two pairs of moves)", f"Spearman ρ(mean S, |Λ|) = {num(premise, 2)} over "
-            f"{len(sweep)} small moves",
+            f"{len(r.sweep)} small moves",
             "reproduced" if premise >= 0.3 else "not reproduced",
             f"mean S {_trend(premise)} on this model's sweep of start configurations",
         ),
@@ -279,17 +322,19 @@ def run(quick: bool, figures_dir: Path) -> Section:
             "point 2 (|Λ| 4.3x higher) overshoots more than point 1 (3.3.2, Fig. 5)", "yes",
             f"|Λ2| / |Λ1| = {p2.lambda0 / p1.lambda0:.2f}",
             "not testable on this model" if p2.lambda0 / p1.lambda0 < 2 else
-            ("reproduced" if more(p1, p2) == "yes" else "not reproduced"),
+            ("reproduced" if _worse_on_both(p1, p2) == "yes" else "not reproduced"),
             "our points 1 and 2 have nearly equal |Λ| (experiment 1), so they cannot test "
             "the effect of |Λ|" if p2.lambda0 / p1.lambda0 < 2 else "",
         ),
     ]  # fmt: skip
-    findings = [
+
+
+def _findings(r: SmallMovesResults) -> list[str]:
+    """Experiment 2's sentence for the report's opening paragraph."""
+    premise = r.rho["mean_S"]
+    return [
         "With fixed PID gains, this model's small moves "
         + ("oscillate more" if premise >= 0.3 else "do not oscillate more")
         + f" where |Λ| is high (ρ(mean S, |Λ|) = {num(premise, 2)}): the premise VG is built "
         + ("on holds here." if premise >= 0.3 else "on does not hold on this model's arm.")
     ]
-    return Section(title="Small moves with fixed PID gains (Sec. 3.3.2, 3.3.3)", markdown=md,
-                   claims=claims, figures=figures, conclusions=conclusions, data=data,
-                   verdicts=verdicts, findings=findings)  # fmt: skip

@@ -11,6 +11,11 @@
     re-tunes with a wider range the paths whose best gains hit the range's edge.
 
 The paper's reductions are of mean S of VG relative to PID on each path.
+
+``run`` is ``measure`` (every simulation and tuning, into a frozen ``TrackingResults``)
+followed by ``draw_figures`` and ``render_section`` (text, claims, conclusions and data
+from those numbers only, one function per subsection), so that wording can change and
+be tested without the minutes of simulation.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -29,6 +35,7 @@ from vgc_core import (
     PIDGains,
     ServoSettings,
     Simulator,
+    TrialResult,
     VGGains,
     fluctuation_index,
     plan_trial,
@@ -38,11 +45,12 @@ from vgc_core.defaults import DEFAULT_DURATION_S, paper_gains
 from vgc_core.fluctuation import SAMPLE_PERIOD_S, sample_stride
 from vgc_core.paths import default_path
 from vgc_core.recording.caveats import GAIN_TOLERANCE
-from vgc_core.recording.compare import comparison_figure, series_from_columns
+from vgc_core.recording.compare import Comparison, comparison_figure, series_from_columns
 from vgc_core.reduction import format_ratio
 from vgc_core.tuning import SPAN_DECADES, TuneResult, tune
 
 from .contract import (
+    Claim,
     Section,
     Verdict,
     claim,
@@ -60,6 +68,11 @@ from .simulate import TrialRun, compare_runs, run_series
 
 __all__ = [
     "run",
+    "measure",
+    "render_section",
+    "draw_figures",
+    "TrackingResults",
+    "ComparisonFigure",
     "Settings",
     "settings",
     "tune_fairly",
@@ -254,45 +267,84 @@ def damping_reading(kind: str, duration_s: float, damping_per: str) -> dict[str,
             **like_for_like(pid, vg, matched)}  # fmt: skip
 
 
-def _figure(a: TrialRun, b: TrialRun, la: str, lb: str, title: str, figures_dir: Path,
-            name: str) -> tuple[str, float | None]:  # fmt: skip
-    cmp = compare_runs(a, b, la, lb)
-    figures_dir.mkdir(parents=True, exist_ok=True)
-    comparison_figure(cmp, figures_dir / name, title=title)
-    return name, cmp.mean_S_reduction_percent
+@dataclass(frozen=True)
+class ComparisonFigure:
+    """One figure of the section: VG (B) against PID (A) on one path, drawn as ``vgc
+    compare`` draws two recordings (the layout of the paper's Figs. 8, 9, 11)."""
+
+    name: str
+    """PNG file name, relative to the figures folder."""
+    title: str
+    """Title written above the figure."""
+    comparison: Comparison
+    """The two runs' signals and statistics (mean S in m², errors in m)."""
+
+
+@dataclass(frozen=True)
+class TrackingResults:
+    """Every number experiment 3 reports, measured by ``measure`` and only read by the
+    rendering functions, so that the text can change without re-running the study.
+
+    ``table2`` and ``other_damping`` hold, per path, the dict of ``damping_reading``:
+    "pid", "vg" (TrialResult at the paper's gains; mean S in m²), "reduction",
+    "matched_reduction", "osc_reduction", "matched_osc_reduction" (VG against PID, %),
+    "matched_result" (VG matched to PID's gains at the mean |Λ|), "kp_ratio",
+    "kd_ratio" (VG's mean gain over PID's) and "lag_share" (fraction of S that is not
+    oscillation); ``table2`` adds "matched" (those VGGains) and "lambda_mean" (-)."""
+
+    settings: Settings
+    """Trial lengths (s), tuning budget (trials per controller per seed), seeds, population."""
+    quick: bool
+    """True for the quick pipeline check, which skips the re-tuning of (e)."""
+    force_per_volt: float
+    """The direct drive's motor constant K_m (N/V) that turns the paper's V-gains into force."""
+    table2: dict[str, dict[str, Any]]
+    """(a) per path: the paper's gains on Eq. 16's damping (see the class docstring)."""
+    other_damping: dict[str, dict[str, Any]]
+    """(a) per path: the same on the n c reading of Table 1's dampers (``damping_reading``)."""
+    tuned: dict[str, dict[str, list[TuneResult]]]
+    """(b) per path and controller: the equal-budget tuning result of each seed."""
+    best: dict[str, dict[str, TuneResult | None]]
+    """(b) per path and controller: the seed's result with the lowest mean S (None: none)."""
+    tuned_reduction: dict[str, float | None]
+    """(b) per path: best VG against best PID on a re-run, mean S reduction in % (None: no pair)."""
+    seed_reductions: dict[str, list[float]]
+    """(b) per path: VG against PID seed by seed, mean S reduction in %, where both qualified."""
+    chatter: dict[tuple[str, str, str | int], dict[str, float]]
+    """(b) "hf_rms" (m) and "S_1khz" (m²) per ("table2", path, controller) and (path, ctl, seed)."""
+    cross: dict[tuple[str, str], dict[str, float | None]]
+    """(c) per (tuned on, run on): mean S per controller (m², None if not completed), RMS (m)."""
+    noise: dict[tuple[str, str, float], dict[str, float | None]]
+    """(d) per ("table2" | "tuned", path, σ in m): mean S through the noisy tip sensor, m²."""
+    noise_floor: dict[float, float]
+    """(d) per σ (m): mean S of the tip-sensor noise alone, m²."""
+    task: dict[tuple[str, str, float], dict[str, TrialResult]]
+    """(d) per (path, gain set, σ in m): the task-space servo's trial per controller (true tip)."""
+    wide: dict[str, dict[str, list[TuneResult]]]
+    """(e) per re-tuned path and controller: tuning at ±WIDE_SPAN_DECADES (empty if quick)."""
+    figures: tuple[ComparisonFigure, ...]
+    """The comparisons to draw, in report order: the paper's gains per path, then tuned ones."""
 
 
 def run(quick: bool, figures_dir: Path, *, seed: int = 0) -> Section:
     """PID vs VG on the three paths: paper gains, fair tuning, cross-path, sensor noise."""
+    results = measure(quick, seed)
+    return render_section(results, draw_figures(results.figures, figures_dir))
+
+
+def measure(quick: bool, seed: int = 0) -> TrackingResults:
+    """Run every trial and tuning of the experiment and keep the numbers. Nothing here
+    writes text or files, so the rendering can be read and tested on its own. The steps
+    run in a fixed order: (d)'s noise draws come from one generator, in ``runs`` order."""
     cfg = settings(quick, seed)
     km = DirectDrive().force_per_volt
-    figures: list[str] = []
-    table2: dict[str, dict] = {}
     runs: dict[tuple[str, str, str], TrialRun] = {}
+    figures: list[ComparisonFigure] = []
+    table2: dict[str, dict[str, Any]] = {}
     for kind in PATHS:  # (a) the paper's gains
-        dur = cfg.durations_s[kind]
-        for c in ("pid", "vg"):
-            runs[("table2", kind, c)] = run_series(Controller(paper_gains(kind, c)),
-                                                   default_path(kind), dur)  # fmt: skip
-        name, reduction = _figure(runs[("table2", kind, "pid")], runs[("table2", kind, "vg")],
-                            "paper gains", "paper gains",
-                            f"{kind}: the paper's gains, PID (A) vs VG (B), {dur:g} s",
-                            figures_dir, f"tracking_{kind}_paper_gains.png")  # fmt: skip
-        figures.append(name)
-        pid_gains = paper_gains(kind, "pid")
-        lam_mean = runs[("table2", kind, "pid")].result.lambda_norm.mean
-        matched = VGGains(k1=pid_gains.kp * lam_mean, ki=pid_gains.ki, k2=pid_gains.kd / lam_mean)
-        runs[("matched", kind, "vg")] = run_series(Controller(matched), default_path(kind), dur)
-        matched_s = runs[("matched", kind, "vg")].result.mean_S
-        table2[kind] = {
-            "matched": matched,
-            "matched_reduction": _red(runs[("table2", kind, "pid")].result.mean_S, matched_s),
-            "lambda_mean": lam_mean,
-            **like_for_like(runs[("table2", kind, "pid")].result,
-                            runs[("table2", kind, "vg")].result,
-                            runs[("matched", kind, "vg")].result),
-"reduction": reduction, **{c: runs[("table2", kind, c)].result for c in
-                                              ("pid", "vg")}}  # fmt: skip
+        table2[kind], paper_runs, figure = _measure_paper_gains(kind, cfg.durations_s[kind])
+        runs.update({("table2", kind, c): paper_runs[c] for c in ("pid", "vg")})
+        figures.append(figure)
     other_damping = {
         kind: damping_reading(kind, cfg.durations_s[kind], "platform") for kind in PATHS
     }  # (a) again on the n c reading of the dampers
@@ -300,24 +352,75 @@ def run(quick: bool, figures_dir: Path, *, seed: int = 0) -> Section:
     best: dict[str, dict[str, TuneResult | None]] = {}
     tuned_red: dict[str, float | None] = {}
     seed_reds: dict[str, list[float]] = {}
+    tuned_figures: list[ComparisonFigure] = []
     for kind in PATHS:  # (b) equal-budget tuning
         dur = cfg.durations_s[kind]
         tuned[kind] = tune_fairly(kind, dur, cfg.budget, cfg.seeds, population=cfg.population)
         best[kind] = {c: _best(tuned[kind][c]) for c in ("pid", "vg")}
         seed_reds[kind] = [r for p, v in zip(tuned[kind]["pid"], tuned[kind]["vg"], strict=True)
                            if (r := _red(p.mean_S, v.mean_S)) is not None]  # fmt: skip
-        bp, bv = best[kind]["pid"], best[kind]["vg"]
         tuned_red[kind] = None
+        bp, bv = best[kind]["pid"], best[kind]["vg"]
         if bp is not None and bv is not None:
             for c, b in (("pid", bp), ("vg", bv)):
                 runs[("tuned", kind, c)] = run_series(_controller(c, b.gains),
                                                       default_path(kind), dur)  # fmt: skip
-            name, tuned_red[kind] = _figure(
-                runs[("tuned", kind, "pid")], runs[("tuned", kind, "vg")], "tuned",
-                "tuned", f"{kind}: each controller tuned for it (equal budget), PID (A) "
-                f"vs VG (B), {dur:g} s", figures_dir, f"tracking_{kind}_tuned.png")  # fmt: skip
-            figures.append(name)
-    sim = Simulator()  # (c) cross-path
+            cmp = compare_runs(runs[("tuned", kind, "pid")], runs[("tuned", kind, "vg")],
+                               "tuned", "tuned")  # fmt: skip
+            tuned_red[kind] = cmp.mean_S_reduction_percent
+            tuned_figures.append(ComparisonFigure(
+                f"tracking_{kind}_tuned.png", f"{kind}: each controller tuned for it (equal "
+                f"budget), PID (A) vs VG (B), {dur:g} s", cmp))  # fmt: skip
+    cross = _measure_cross_path(cfg, best)  # (c)
+    rng = np.random.default_rng(seed)  # (d) tip-sensor noise in the measurement
+    noise = _measure_sensor_noise(runs, rng)
+    floor = {sigma: _noise_floor(sigma, rng) for sigma in NOISE_LEVELS_M}
+    chat = _measure_chatter(cfg, runs, tuned)  # (b) chatter
+    task = _measure_task_space(cfg, best, seed)  # (d) the task-space servo
+    wide = {} if quick else _measure_wide(cfg, best)  # (e)
+    return TrackingResults(
+        settings=cfg, quick=quick, force_per_volt=km,
+        table2=table2, other_damping=other_damping, tuned=tuned, best=best,
+        tuned_reduction=tuned_red, seed_reductions=seed_reds, chatter=chat, cross=cross,
+        noise=noise, noise_floor=floor, task=task, wide=wide,
+        figures=(*figures, *tuned_figures),
+    )  # fmt: skip
+
+
+def _measure_paper_gains(
+    kind: str, duration_s: float
+) -> tuple[dict[str, Any], dict[str, TrialRun], ComparisonFigure]:
+    """(a) on one path: PID and VG at the paper's gains, and VG matched to PID's gains
+    at the path's mean |Λ| under PID, so that only the variation of the gains differs.
+    Returns the path's ``table2`` entry, the two paper-gain runs and their figure."""
+    pid_run, vg_run = (run_series(Controller(paper_gains(kind, c)), default_path(kind),
+                                  duration_s) for c in ("pid", "vg"))  # fmt: skip
+    cmp = compare_runs(pid_run, vg_run, "paper gains", "paper gains")
+    figure = ComparisonFigure(f"tracking_{kind}_paper_gains.png",
+                              f"{kind}: the paper's gains, PID (A) vs VG (B), {duration_s:g} s",
+                              cmp)  # fmt: skip
+    pid_gains = paper_gains(kind, "pid")
+    lam_mean = pid_run.result.lambda_norm.mean
+    matched = VGGains(k1=pid_gains.kp * lam_mean, ki=pid_gains.ki, k2=pid_gains.kd / lam_mean)
+    matched_run = run_series(Controller(matched), default_path(kind), duration_s)
+    entry = {
+        "matched": matched,
+        "matched_reduction": _red(pid_run.result.mean_S, matched_run.result.mean_S),
+        "lambda_mean": lam_mean,
+        **like_for_like(pid_run.result, vg_run.result, matched_run.result),
+        "reduction": cmp.mean_S_reduction_percent,
+        "pid": pid_run.result,
+        "vg": vg_run.result,
+    }
+    return entry, {"pid": pid_run, "vg": vg_run}, figure
+
+
+def _measure_cross_path(
+    cfg: Settings, best: dict[str, dict[str, TuneResult | None]]
+) -> dict[tuple[str, str], dict[str, float | None]]:
+    """(c): the best gains of (b) of each path scored on every path, so that a reader can
+    see whether tuning for one path only fits that path."""
+    sim = Simulator()
     cross: dict[tuple[str, str], dict[str, float | None]] = {}
     for on in PATHS:
         plan = plan_trial(sim.geometry, default_path(on), 1000.0, cfg.durations_s[on])
@@ -331,25 +434,46 @@ def run(quick: bool, figures_dir: Path, *, seed: int = 0) -> Section:
                     row[c] = float(s[0]) if s[3] == 1.0 and math.isfinite(s[0]) else None
                     row[c + "_rms"] = float(s[1])
             cross[(src, on)] = row
-    rng = np.random.default_rng(seed)  # (d) tip-sensor noise in the measurement
+    return cross
+
+
+def _measure_sensor_noise(
+    runs: dict[tuple[str, str, str], TrialRun], rng: np.random.Generator
+) -> dict[tuple[str, str, float], dict[str, float | None]]:
+    """(d): mean S of each paper-gain and tuned run as a noisy tip sensor would measure
+    it, at each of ``NOISE_LEVELS_M``; draws from ``rng`` in the order of ``runs``."""
     noise: dict[tuple[str, str, float], dict[str, float | None]] = {}
     for (which, kind, c), r in runs.items():
-        if which == "matched":
-            continue
         for sigma in NOISE_LEVELS_M:
             noise.setdefault((which, kind, sigma), {})[c] = measured_mean_S(r, sigma, rng)
-    floor = {sigma: _noise_floor(sigma, rng) for sigma in NOISE_LEVELS_M}
-    extra: dict[str, dict] = {"chatter": {}, "task": {}, "wide": {},
-                              "other_damping": other_damping}  # fmt: skip
-    for kind in PATHS:  # (b) chatter of every tuned result and of the paper's gains
+    return noise
+
+
+def _measure_chatter(
+    cfg: Settings, runs: dict[tuple[str, str, str], TrialRun],
+    tuned: dict[str, dict[str, list[TuneResult]]],
+) -> dict[tuple[str, str, str | int], dict[str, float]]:  # fmt: skip
+    """(b): chatter of the paper's gains and of every qualifying tuned result (re-run,
+    since the tuner keeps scores, not signals), which S's 10 ms sampling cannot see."""
+    chat: dict[tuple[str, str, str | int], dict[str, float]] = {}
+    for kind in PATHS:
         dur = cfg.durations_s[kind]
         for c in ("pid", "vg"):
-            extra["chatter"][("table2", kind, c)] = chatter(runs[("table2", kind, c)])
+            chat[("table2", kind, c)] = chatter(runs[("table2", kind, c)])
             for r in tuned[kind][c]:
                 if r.mean_S is not None:
                     tr = run_series(_controller(c, r.gains), default_path(kind), dur)
-                    extra["chatter"][(kind, c, r.seed)] = chatter(tr)
-    for kind in PATHS:  # (d) the task-space servo on a noisy tip sensor
+                    chat[(kind, c, r.seed)] = chatter(tr)
+    return chat
+
+
+def _measure_task_space(
+    cfg: Settings, best: dict[str, dict[str, TuneResult | None]], seed: int
+) -> dict[tuple[str, str, float], dict[str, TrialResult]]:
+    """(d): the task-space servo on a noisy tip sensor, with the paper's gains and (where
+    both controllers qualified) the gains tuned in (b), at each of ``TASK_NOISE_LEVELS_M``."""
+    task: dict[tuple[str, str, float], dict[str, TrialResult]] = {}
+    for kind in PATHS:
         dur = cfg.durations_s[kind]
         sets = {"paper gains": {c: paper_gains(kind, c) for c in ("pid", "vg")}}
         if best[kind]["pid"] is not None and best[kind]["vg"] is not None:
@@ -357,17 +481,72 @@ def run(quick: bool, figures_dir: Path, *, seed: int = 0) -> Section:
                                     for c in ("pid", "vg")}  # fmt: skip
         for which, gains in sets.items():
             for sigma in TASK_NOISE_LEVELS_M:
-                extra["task"][(kind, which, sigma)] = {
+                task[(kind, which, sigma)] = {
                     c: task_space_run(gains[c], kind, sigma, dur, seed).result
                     for c in ("pid", "vg")}  # fmt: skip
-    if not quick:  # (e) wider range where (b)'s best gains sit at the edge
-        for kind in PATHS:
-            if any(best[kind][c] is not None and best[kind][c].at_bounds for c in ("pid", "vg")):
-                extra["wide"][kind] = tune_fairly(kind, cfg.durations_s[kind], cfg.budget,
-                                                  (cfg.seeds[0],), population=cfg.population,
-                                                  span_decades=WIDE_SPAN_DECADES)  # fmt: skip
-    return _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, floor,
-                    figures, extra, quick)  # fmt: skip
+    return task
+
+
+def _measure_wide(
+    cfg: Settings, best: dict[str, dict[str, TuneResult | None]]
+) -> dict[str, dict[str, list[TuneResult]]]:
+    """(e): re-tune with ``WIDE_SPAN_DECADES`` each path whose best gains in (b) sit at
+    the edge of the range, since the optimum may lie beyond it (full run only)."""
+    wide: dict[str, dict[str, list[TuneResult]]] = {}
+    for kind in PATHS:
+        if any(best[kind][c] is not None and best[kind][c].at_bounds for c in ("pid", "vg")):
+            wide[kind] = tune_fairly(kind, cfg.durations_s[kind], cfg.budget,
+                                     (cfg.seeds[0],), population=cfg.population,
+                                     span_decades=WIDE_SPAN_DECADES)  # fmt: skip
+    return wide
+
+
+def draw_figures(figures: tuple[ComparisonFigure, ...], figures_dir: Path) -> list[str]:
+    """Write each comparison as a PNG under ``figures_dir``; returns the file names in
+    order, as ``Section["figures"]`` lists them."""
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    for f in figures:
+        comparison_figure(f.comparison, figures_dir / f.name, title=f.title)
+    return [f.name for f in figures]
+
+
+def transfer_ratios(
+    cross: dict[tuple[str, str], dict[str, float | None]], src: str, on: str
+) -> dict[str, float]:
+    """(c): mean S of the gains tuned on ``src`` run on ``on``, over that of the gains
+    tuned on ``on`` (1 = as good as tuning there), per controller with both numbers."""
+    row, own = cross[(src, on)], cross[(on, on)]
+    return {c: row[c] / own[c] for c in ("pid", "vg") if row[c] is not None and own[c]}
+
+
+def transfer_penalties(
+    cross: dict[tuple[str, str], dict[str, float | None]],
+) -> dict[str, list[float]]:
+    """(c): every ``transfer_ratios`` of gains run on a path other than their own, per
+    controller: how much tuning for one path costs on the others."""
+    penalty: dict[str, list[float]] = {"pid": [], "vg": []}
+    for src in PATHS:
+        for on in PATHS:
+            if src != on:
+                for c, ratio in transfer_ratios(cross, src, on).items():
+                    penalty[c].append(ratio)
+    return penalty
+
+
+def noisy_reductions(r: TrackingResults) -> dict[str, float | None]:
+    """(d): VG against PID at the paper's gains as measured through the noisier tip
+    sensor, % per path."""
+    big = max(NOISE_LEVELS_M)
+    return {k: _red((v := r.noise.get(("table2", k, big), {})).get("pid"), v.get("vg"))
+            for k in PATHS}  # fmt: skip
+
+
+def wide_reductions(r: TrackingResults) -> dict[str, tuple[float | None, float | None]]:
+    """(e): VG against PID with the first seed, % per re-tuned path, at the usual range
+    and at the wide one."""
+    return {kind: (_red(r.tuned[kind]["pid"][0].mean_S, r.tuned[kind]["vg"][0].mean_S),
+                   _red(res["pid"][0].mean_S, res["vg"][0].mean_S))
+            for kind, res in r.wide.items()}  # fmt: skip
 
 
 def _like_for_like_md(table2: dict[str, dict], other: dict[str, dict]) -> str:
@@ -610,78 +789,105 @@ def _noise_floor(sigma: float, rng: np.random.Generator) -> float:
     return float(np.nanmean(s))
 
 
-def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, floor,
-             figures, extra, quick) -> Section:  # fmt: skip
-    chat = extra["chatter"]
-    seeds_text = ", ".join(str(s) for s in cfg.seeds)
-    md = [
+def render_section(r: TrackingResults, figures: list[str]) -> Section:
+    """The section the report prints, from measured numbers only (``figures``: the PNG
+    names ``draw_figures`` wrote), so that a change of wording needs no re-run."""
+    return Section(title="Line, circle and spiral tracking: PID vs VG", markdown=_markdown(r),
+                   claims=_claims(r), figures=figures, conclusions=_conclusions(r),
+                   data=_data(r),
+                   verdicts=_tracking_verdicts(r.table2, r.other_damping, r.tuned_reduction),
+                   findings=_tracking_findings(r.table2, r.other_damping,
+                                               r.tuned_reduction))  # fmt: skip
+
+
+def _markdown(r: TrackingResults) -> str:
+    """The section's text: the gains paragraph, then (a) to (e) in the order of the
+    module docstring."""
+    return "".join([_gains_md(r), _paper_gains_md(r), _tuned_md(r), _chatter_md(r),
+                    _seed_spread_md(r), _cross_path_md(r), _sensor_noise_md(r),
+                    _task_space_md(r), _wide_md(r)])  # fmt: skip
+
+
+def _gains_md(r: TrackingResults) -> str:
+    """How the paper's V/m gains become force on our plant, and the trial lengths: our
+    choices, stated before any number that depends on them."""
+    km = r.force_per_volt
+    return (
         "**Gains on our plant.** The paper's gains are used as printed (kp in V/m, ki in "
         "V/(m s), kd in V/(m/s)), on the rod-length error from the encoders; our motor is "
         f"a proportional element with K_m = {km:g} N/V (`DirectDrive`, a documented "
         "choice: the paper gives none), so kp = 200 V/m is a servo rod stiffness of "
         f"{200 * km:.3g} N/m. Trial lengths: "
-        + ", ".join(f"{k} {v:g} s" for k, v in cfg.durations_s.items())
-        + " (the paper gives none).\n\n### (a) The paper's gains\n\n",
-        md_table(
-            [
-                "path",
-                "PID gains",
-                "VG gains",
-                "mean S PID (m²)",
-                "mean S VG (m²)",
-                "RMS error PID / VG (mm)",
-                "VG vs PID",
-                "paper",
-                "VG kp, kd over the trial",
-                "VG matched to PID at mean |Λ|: VG vs PID",
-            ],
-            [
-                [
-                    k,
-                    _gains_text(paper_gains(k, "pid").to_dict()),
-                    _gains_text(paper_gains(k, "vg").to_dict()),
-                    sci(t["pid"].mean_S),
-                    sci(t["vg"].mean_S),
-                    f"{t['pid'].rms_error_m * 1000:.3f} / {t['vg'].rms_error_m * 1000:.3f}",
-                    red(t["reduction"]),
-                    red(PAPER_REDUCTION[k]),
-                    f"kp {t['vg'].kp.min:.4g}…{t['vg'].kp.max:.4g}, kd {t['vg'].kd.min:.3g}…"
-                    f"{t['vg'].kd.max:.3g} (PID {_gains_text(paper_gains(k, 'pid').to_dict())})",
-                    f"{red(t['matched_reduction'])} ({_gains_text(t['matched'].to_dict())})",
-                ]
-                for k, t in table2.items()
-            ],
-        ),
-        "\nTable 2's k1, k2 were chosen for the paper's |Λ| (tens to hundreds); ours is "
+        + ", ".join(f"{k} {v:g} s" for k, v in r.settings.durations_s.items())
+        + " (the paper gives none).\n\n"
+    )
+
+
+def _paper_gains_md(r: TrackingResults) -> str:
+    """(a): the paper's gains beside what they become on our arm (VG's kp, kd over the
+    trial, and VG matched to PID), since a reduction of S means little without the
+    stiffness each servo had."""
+
+    def pid_text(k: str) -> str:
+        return _gains_text(paper_gains(k, "pid").to_dict())
+
+    rows = [[k, pid_text(k), _gains_text(paper_gains(k, "vg").to_dict()), sci(t["pid"].mean_S),
+             sci(t["vg"].mean_S),
+             f"{t['pid'].rms_error_m * 1000:.3f} / {t['vg'].rms_error_m * 1000:.3f}",
+             red(t["reduction"]), red(PAPER_REDUCTION[k]),
+             f"kp {t['vg'].kp.min:.4g}…{t['vg'].kp.max:.4g}, kd {t['vg'].kd.min:.3g}…"
+             f"{t['vg'].kd.max:.3g} (PID {pid_text(k)})",
+             f"{red(t['matched_reduction'])} ({_gains_text(t['matched'].to_dict())})"]
+            for k, t in r.table2.items()]  # fmt: skip
+    table = md_table(["path", "PID gains", "VG gains", "mean S PID (m²)", "mean S VG (m²)",
+                      "RMS error PID / VG (mm)", "VG vs PID", "paper", "VG kp, kd over the trial",
+                      "VG matched to PID at mean |Λ|: VG vs PID"], rows)  # fmt: skip
+    return (
+        "### (a) The paper's gains\n\n"
+        + table
+        + "\nTable 2's k1, k2 were chosen for the paper's |Λ| (tens to hundreds); ours is "
         "smaller (experiment 1), so on our arm they give VG stiffer gains than the PID it is "
         "compared with (the kp, kd column). The last column runs VG with k1 = kp·mean|Λ|, "
         "k2 = kd/mean|Λ| from the same row's PID gains and the path's mean |Λ| under PID: "
-        "VG then has PID's gains on average and differs only in how it varies them.\n",
-        _like_for_like_md(table2, extra["other_damping"]),
-        "\n### (b) Each controller tuned for the path, equal budget\n\n"
-        f"Cross-entropy search in log-gain space (`vgc_core.tuning.tune`), {cfg.budget} "
-        f"simulated trials per controller per seed, population {cfg.population}, seeds "
-        f"{seeds_text}, the same range rule for both (the paper's gains for the path × "
-        f"10^±{SPAN_DECADES:g}), and the same bound: RMS tracking error ≤ "
-        f"{MAX_RMS_ERROR_M * 1000:g} mm. '(edge)' marks a gain that ended at the upper or "
-        "lower edge of its range (the optimum may lie beyond).\n\n",
-    ]
+        "VG then has PID's gains on average and differs only in how it varies them.\n"
+        + _like_for_like_md(r.table2, r.other_damping)
+    )
+
+
+def _tuned_md(r: TrackingResults) -> str:
+    """(b): how the tuning was made fair, and every seed's best gains with its chatter,
+    so that a reader can check the rules were the same for both controllers."""
+    cfg = r.settings
     rows = []
     for kind in PATHS:
         for c in ("pid", "vg"):
-            for r in tuned[kind][c]:
-                g = gains_cell(r)
-                rms = "n/a" if r.rms_error_m is None else f"{r.rms_error_m * 1000:.3f}"
-                ch = chat.get((kind, c, r.seed), {})
+            for t in r.tuned[kind][c]:
+                rms = "n/a" if t.rms_error_m is None else f"{t.rms_error_m * 1000:.3f}"
+                ch = r.chatter.get((kind, c, t.seed), {})
                 hf = ch.get("hf_rms", math.nan)
-                rows.append([kind, c.upper(), str(r.seed), g, sci(r.mean_S), rms,
+                rows.append([kind, c.upper(), str(t.seed), gains_cell(t), sci(t.mean_S), rms,
                              num(hf * 1e6, 3), sci(ch.get("S_1khz")),
-                             f"{r.evaluations}/{r.budget}", sci(r.start_mean_S)])  # fmt: skip
-    md.append(md_table(["path", "controller", "seed", "best gains", "mean S (m²)",
-                        "RMS error (mm)", f"chatter > {CHATTER_CUTOFF_HZ:g} Hz, RMS (µm)",
-                        "mean S at 1 kHz (m²)", "trials", "mean S at paper gains"],
-                       rows))  # fmt: skip
-    md.append(
+                             f"{t.evaluations}/{t.budget}", sci(t.start_mean_S)])  # fmt: skip
+    table = md_table(["path", "controller", "seed", "best gains", "mean S (m²)",
+                      "RMS error (mm)", f"chatter > {CHATTER_CUTOFF_HZ:g} Hz, RMS (µm)",
+                      "mean S at 1 kHz (m²)", "trials", "mean S at paper gains"],
+                     rows)  # fmt: skip
+    return (
+        "\n### (b) Each controller tuned for the path, equal budget\n\n"
+        f"Cross-entropy search in log-gain space (`vgc_core.tuning.tune`), {cfg.budget} "
+        f"simulated trials per controller per seed, population {cfg.population}, seeds "
+        f"{', '.join(str(s) for s in cfg.seeds)}, the same range rule for both (the paper's "
+        f"gains for the path × 10^±{SPAN_DECADES:g}), and the same bound: RMS tracking "
+        f"error ≤ {MAX_RMS_ERROR_M * 1000:g} mm. '(edge)' marks a gain that ended at the "
+        "upper or lower edge of its range (the optimum may lie beyond).\n\n" + table
+    )
+
+
+def _chatter_md(r: TrackingResults) -> str:
+    """(b)'s note on chatter: what S at 10 ms cannot see and how the chatter column is
+    measured, with the paper's gains' chatter as the reference."""
+    chat = r.chatter
+    return (
         f"\n**Chatter.** S samples the error every 10 ms, so it cannot resolve what lies "
         f"above {CHATTER_CUTOFF_HZ:g} Hz (its Nyquist frequency): such motion aliases into S "
         "by the chance of its phase, and a tone at a multiple of 100 Hz vanishes from it. "
@@ -697,79 +903,84 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
                     f"{num(chat[('table2', k, 'vg')]['hf_rms'] * 1e6, 3)} µm" for k in PATHS)
         + ".\n"
     )  # fmt: skip
+
+
+def _seed_spread_md(r: TrackingResults) -> str:
+    """(b)'s summary: the spread of mean S over seeds beside the best-of-seeds
+    reduction, since one seed's winner could be luck."""
     summary = []
     for kind in PATHS:
         spread = {}
         for c in ("pid", "vg"):
-            vals = [r.mean_S for r in tuned[kind][c] if r.mean_S is not None]
+            vals = [t.mean_S for t in r.tuned[kind][c] if t.mean_S is not None]
             spread[c] = f"{sci(min(vals))} … {sci(max(vals))}" if vals else "n/a"
-        sr = seed_reds[kind]
+        sr = r.seed_reductions[kind]
         rng_text = f"{red(min(sr))} … {red(max(sr))}" if sr else "n/a"
-        summary.append([kind, spread["pid"], spread["vg"], red(tuned_red[kind]), rng_text,
-                        red(PAPER_REDUCTION[kind])])  # fmt: skip
-    md.append(
+        summary.append([kind, spread["pid"], spread["vg"], red(r.tuned_reduction[kind]),
+                        rng_text, red(PAPER_REDUCTION[kind])])  # fmt: skip
+    table = md_table(["path", "mean S PID over seeds", "mean S VG over seeds",
+                      "VG vs PID (best of seeds)", "VG vs PID per seed", "paper"],
+                     summary)  # fmt: skip
+    return (
         "\nSpread over seeds and the reduction of the best VG against the best PID "
-        "(and seed by seed):\n\n"
+        "(and seed by seed):\n\n" + table
     )
-    md.append(
-        md_table(
-            [
-                "path",
-                "mean S PID over seeds",
-                "mean S VG over seeds",
-                "VG vs PID (best of seeds)",
-                "VG vs PID per seed",
-                "paper",
-            ],
-            summary,
-        )
-    )
-    md.append(
-        "\n### (c) Tuned on one path, run on another\n\nMean S (m²) of the best "
-        "gains of (b); the last columns divide by the mean S of the gains tuned on "
-        "the path they run on (1 = as good as tuning there).\n\n"
-    )
-    crows = []
-    penalty: dict[str, list[float]] = {"pid": [], "vg": []}
+
+
+def _cross_path_md(r: TrackingResults) -> str:
+    """(c): gains tuned on one path run on every path, with each ratio to the gains
+    tuned there, which says whether a tuned winner only fits its own path."""
+    rows = []
     for src in PATHS:
         for on in PATHS:
-            row = cross[(src, on)]
-            own = cross[(on, on)]
-            ratio = {}
-            for c in ("pid", "vg"):
-                if row[c] is not None and own[c]:
-                    ratio[c] = row[c] / own[c]
-                    if src != on:
-                        penalty[c].append(ratio[c])
-            crows.append(
-                [
-                    src,
-                    on,
-                    sci(row["pid"]),
-                    sci(row["vg"]),
-                    red(_red(row["pid"], row["vg"])),
-                    num(ratio.get("pid"), 3),
-                    num(ratio.get("vg"), 3),
-                ]
-            )
-    md.append(md_table(["tuned on", "run on", "mean S PID", "mean S VG", "VG vs PID",
-                        "PID ÷ own", "VG ÷ own"], crows))  # fmt: skip
-    md.append(
+            row = r.cross[(src, on)]
+            ratio = transfer_ratios(r.cross, src, on)
+            rows.append([src, on, sci(row["pid"]), sci(row["vg"]),
+                         red(_red(row["pid"], row["vg"])), num(ratio.get("pid"), 3),
+                         num(ratio.get("vg"), 3)])  # fmt: skip
+    table = md_table(["tuned on", "run on", "mean S PID", "mean S VG", "VG vs PID",
+                      "PID ÷ own", "VG ÷ own"], rows)  # fmt: skip
+    return (
+        "\n### (c) Tuned on one path, run on another\n\nMean S (m²) of the best "
+        "gains of (b); the last columns divide by the mean S of the gains tuned on "
+        "the path they run on (1 = as good as tuning there).\n\n" + table
+    )
+
+
+def _sensor_noise_md(r: TrackingResults) -> str:
+    """(d): mean S as a noisy EM tracker would measure it (the paper's instrument),
+    beside what the noise alone gives, so the reader sees when noise hides a result."""
+    rows = [[f"{kind}, {'paper gains' if which == 'table2' else 'tuned'}",
+             f"{sigma * 1000:g} mm", sci(v.get("pid")), sci(v.get("vg")),
+             red(_red(v.get("pid"), v.get("vg")))]
+            for (which, kind, sigma), v in r.noise.items()]  # fmt: skip
+    table = md_table(["trial", "σ", "measured mean S PID", "measured mean S VG",
+                      "VG vs PID"], rows)  # fmt: skip
+    return (
         "\n### (d) Tip-sensor noise\n\nWhite Gaussian noise of σ per axis added to the "
         "measured tip before S is computed (the paper measured S with an EM tracker). The "
         "servo closes its loop on the rod encoders, so the noise changes the measurement, "
         "not the motion. Noise alone (tip exactly on the path) gives mean S of "
-        + ", ".join(f"{sci(v)} m² at σ = {s * 1000:g} mm" for s, v in floor.items())
+        + ", ".join(f"{sci(v)} m² at σ = {s * 1000:g} mm" for s, v in r.noise_floor.items())
         + ".\n\n"
+        + table
     )
-    nrows = []
-    for (which, kind, sigma), v in noise.items():
-        nrows.append([f"{kind}, {'paper gains' if which == 'table2' else 'tuned'}",
-                      f"{sigma * 1000:g} mm", sci(v.get("pid")), sci(v.get("vg")),
-                      red(_red(v.get("pid"), v.get("vg")))])  # fmt: skip
-    md.append(md_table(["trial", "σ", "measured mean S PID", "measured mean S VG",
-                        "VG vs PID"], nrows))  # fmt: skip
-    md.append(
+
+
+def _task_space_md(r: TrackingResults) -> str:
+    """(d)'s second half: a servo that closes its loop on the noisy tip, where the noise
+    changes the motion itself (S on the true tip)."""
+    rows = []
+    for (kind, which, sigma), v in r.task.items():
+        p_, g_ = v["pid"], v["vg"]
+        rows.append([f"{kind}, {which}", f"{sigma * 1000:g} mm",
+                     f"{p_.status} / {g_.status}", sci(p_.mean_S), sci(g_.mean_S),
+                     _mm(p_.rms_error_m) + " / " + _mm(g_.rms_error_m),
+                     red(_red(_ok_S(p_), _ok_S(g_)))])  # fmt: skip
+    table = md_table(["trial (task-space servo)", "σ", "status PID / VG",
+                      "mean S PID (m², true tip)", "mean S VG (m², true tip)",
+                      "RMS error PID / VG (mm)", "VG vs PID"], rows)  # fmt: skip
+    return (
         "\n**Feedback from a noisy tip sensor (task-space servo).** The same controllers "
         'with `ServoSettings(error_source="task")`: the servo\'s error is the measured '
         "tip error mapped to the rods (dl = J_lψ J_xψ⁺ (x_desired − x_measured)), and the "
@@ -777,70 +988,45 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
         "measures, every 1 ms step (a sensor as fast as the loop, without the latency of a "
         "real tracker). 'tuned in (b)' are the gains tuned for the encoder servo, not "
         "re-tuned for this one. Mean S and RMS error are of the TRUE tip. 'completed' = the trial "
-        "ran to its end (a diverging one is aborted by the loop's error limit).\n\n"
+        "ran to its end (a diverging one is aborted by the loop's error limit).\n\n" + table
     )
-    trows = []
-    for (kind, which, sigma), v in extra["task"].items():
-        p_, g_ = v["pid"], v["vg"]
-        trows.append([f"{kind}, {which}", f"{sigma * 1000:g} mm",
-                      f"{p_.status} / {g_.status}", sci(p_.mean_S), sci(g_.mean_S),
-                      _mm(p_.rms_error_m) + " / " + _mm(g_.rms_error_m),
-                      red(_red(_ok_S(p_), _ok_S(g_)))])  # fmt: skip
-    md.append(md_table(["trial (task-space servo)", "σ", "status PID / VG",
-                        "mean S PID (m², true tip)", "mean S VG (m², true tip)",
-                        "RMS error PID / VG (mm)", "VG vs PID"], trows))  # fmt: skip
-    md.append("\n### (e) Wider search range where (b) hit its edge\n\n")
-    wide = extra["wide"]
-    if quick:
-        md.append("Skipped in the quick run (the full run re-tunes each path whose best "
-                  f"gains in (b) sit at the edge of the range with ±{WIDE_SPAN_DECADES:g} "
-                  "decades).\n")  # fmt: skip
-    elif not wide:
-        md.append("No best gain of (b) sits at the edge of its range; nothing re-tuned.\n")
-    else:
-        md.append(
-            f"Each path whose best gains in (b) sit at the edge was tuned again for BOTH "
-            f"controllers with the paper's gains × 10^±{WIDE_SPAN_DECADES:g}, the same budget "
-            f"({cfg.budget} trials), search, error bound and seed {cfg.seeds[0]}; beside it "
-            f"the same seed's result at ±{SPAN_DECADES:g}.\n\n"
-        )
-        wrows = []
-        for kind, res in wide.items():
-            narrow = {c: tuned[kind][c][0] for c in ("pid", "vg")}
-            for span, rr in (
-                (SPAN_DECADES, narrow),
-                (WIDE_SPAN_DECADES, {c: res[c][0] for c in ("pid", "vg")}),
-            ):
-                reduction = _red(rr["pid"].mean_S, rr["vg"].mean_S)
-                wrows.append(
-                    [
-                        kind,
-                        f"±{span:g}",
-                        _edge_gains(rr["pid"]),
-                        sci(rr["pid"].mean_S),
-                        _edge_gains(rr["vg"]),
-                        sci(rr["vg"].mean_S),
-                        red(reduction),
-                    ]
-                )
-        md.append(
-            md_table(
-                [
-                    "path",
-                    "range (decades)",
-                    "PID best gains",
-                    "mean S PID (m²)",
-                    "VG best gains",
-                    "mean S VG (m²)",
-                    "VG vs PID",
-                ],
-                wrows,
-            )
-        )
 
+
+def _wide_md(r: TrackingResults) -> str:
+    """(e): the re-tuning with a wider range where (b)'s best gains hit its edge, beside
+    the same seed at the usual range, since an edge means the optimum may lie beyond."""
+    head = "\n### (e) Wider search range where (b) hit its edge\n\n"
+    if r.quick:
+        return head + ("Skipped in the quick run (the full run re-tunes each path whose best "
+                       f"gains in (b) sit at the edge of the range with ±{WIDE_SPAN_DECADES:g} "
+                       "decades).\n")  # fmt: skip
+    if not r.wide:
+        return head + "No best gain of (b) sits at the edge of its range; nothing re-tuned.\n"
+    rows = []
+    for kind, res in r.wide.items():
+        narrow = {c: r.tuned[kind][c][0] for c in ("pid", "vg")}
+        wider = {c: res[c][0] for c in ("pid", "vg")}
+        for span, rr in ((SPAN_DECADES, narrow), (WIDE_SPAN_DECADES, wider)):
+            rows.append([kind, f"±{span:g}", _edge_gains(rr["pid"]), sci(rr["pid"].mean_S),
+                         _edge_gains(rr["vg"]), sci(rr["vg"].mean_S),
+                         red(_red(rr["pid"].mean_S, rr["vg"].mean_S))])  # fmt: skip
+    table = md_table(["path", "range (decades)", "PID best gains", "mean S PID (m²)",
+                      "VG best gains", "mean S VG (m²)", "VG vs PID"], rows)  # fmt: skip
+    rules = (
+        f"Each path whose best gains in (b) sit at the edge was tuned again for BOTH "
+        f"controllers with the paper's gains × 10^±{WIDE_SPAN_DECADES:g}, the same budget "
+        f"({r.settings.budget} trials), search, error bound and seed {r.settings.seeds[0]}; "
+        f"beside it the same seed's result at ±{SPAN_DECADES:g}.\n\n"
+    )
+    return head + rules + table
+
+
+def _claims(r: TrackingResults) -> list[Claim]:
+    """The claims table's rows: each of the paper's reductions at its gains and at our
+    tuned best, and whether Table 2's gains are the best, as the paper says."""
     claims = []
     for kind in PATHS:
-        t = table2[kind]
+        t = r.table2[kind]
         claims.append(claim(
             f"VG cuts mean S on the {kind}, paper's gains ({PAPER_WHERE[kind]})",
             f"{PAPER_REDUCTION[kind]}%" + (" ('up to')" if kind == "spiral" else ""),
@@ -850,23 +1036,20 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
             + ("; the paper's spiral is the real robot, ours is simulated and its size is "
                "our choice" if kind == "spiral" else "")))  # fmt: skip
     for kind in PATHS:
-        sr = seed_reds[kind]
-        claims.append(
-            claim(
-                f"VG cuts mean S on the {kind}, each controller at its best (equal-budget tuning)",
-                f"{PAPER_REDUCTION[kind]}% (Table 2's gains 'achieve the best "
-                "control performance')",
-                red(tuned_red[kind]),
-                points_apart(tuned_red[kind], PAPER_REDUCTION[kind]),
-                f"per seed {red(min(sr))} … {red(max(sr))}" if sr else "no qualifying run",
-            )
-        )
+        sr = r.seed_reductions[kind]
+        claims.append(claim(
+            f"VG cuts mean S on the {kind}, each controller at its best (equal-budget tuning)",
+            f"{PAPER_REDUCTION[kind]}% (Table 2's gains 'achieve the best control performance')",
+            red(r.tuned_reduction[kind]),
+            points_apart(r.tuned_reduction[kind], PAPER_REDUCTION[kind]),
+            f"per seed {red(min(sr))} … {red(max(sr))}" if sr
+            else "no qualifying run"))  # fmt: skip
     where = {"line": "Table 2", "circle": "Table 2", "spiral": "Sec. 5.2"}
     for kind in PATHS:
         for c in ("pid", "vg"):
             paper = paper_gains(kind, c).to_dict()
-            b = best[kind][c]
-            t2 = table2[kind][c].mean_S
+            b = r.best[kind][c]
+            t2 = r.table2[kind][c].mean_S
             claims.append(claim(
                 f"{where[kind]} {c.upper()} gains for the {kind} are the best (min S)",
                 _gains_text(paper), "no qualifying run" if b is None else _gains_text(b.gains),
@@ -875,100 +1058,107 @@ def _section(cfg, km, table2, tuned, best, tuned_red, seed_reds, cross, noise, f
                 f"paper's gains give {t2 / b.mean_S:.3g}× the tuned mean S"
                 + (f"; at the edge of the range: {', '.join(edge_names(b))}" if b.at_bounds
                    else "")))  # fmt: skip
+    return claims
 
-    conclusions = [f"With the paper's gains, {_verdict(table2[k]['reduction'], k)} (paper "
-                   f"{PAPER_REDUCTION[k]}%)." for k in PATHS]  # fmt: skip
-    conclusions += [
-        f"With VG's k1, k2 matched to the paper's PID gains at the mean |Λ| of the {k} "
-        f"({table2[k]['lambda_mean']:.3g}), "
-        + _verdict(table2[k]["matched_reduction"], k).replace(f" on the {k}", "")
-        + "."
-        for k in PATHS
-    ]
-    conclusions += [
-        f"After equal-budget tuning ({len(cfg.seeds)} seed(s) × {cfg.budget} "
-        f"trials per controller), {_verdict(tuned_red[k], k)}."
-        for k in PATHS
-    ]
+
+def _conclusions(r: TrackingResults) -> list[str]:
+    """The section's conclusions, each sentence chosen by the measured numbers."""
+    return (_reduction_conclusions(r) + _transfer_and_noise_conclusions(r)
+            + _chatter_conclusions(r.best, r.chatter) + _task_conclusions(r.task)
+            + _wide_conclusions(r))  # fmt: skip
+
+
+def _reduction_conclusions(r: TrackingResults) -> list[str]:
+    """(a) and (b): who wins at the paper's gains, matched, and tuned, and which tuned
+    gains sit at the edge of the search range (the verdict may change beyond it)."""
+    t2, cfg, tuned_red = r.table2, r.settings, r.tuned_reduction
+    out = [f"With the paper's gains, {_verdict(t2[k]['reduction'], k)} (paper "
+           f"{PAPER_REDUCTION[k]}%)." for k in PATHS]  # fmt: skip
+    out += [f"With VG's k1, k2 matched to the paper's PID gains at the mean |Λ| of the {k} "
+            f"({t2[k]['lambda_mean']:.3g}), "
+            + _verdict(t2[k]["matched_reduction"], k).replace(f" on the {k}", "") + "."
+            for k in PATHS]  # fmt: skip
+    out += [f"After equal-budget tuning ({len(cfg.seeds)} seed(s) × {cfg.budget} "
+            f"trials per controller), {_verdict(tuned_red[k], k)}." for k in PATHS]  # fmt: skip
     lost = [k for k in PATHS if tuned_red[k] is not None and tuned_red[k] < 0]
     if lost:
-        conclusions.append("PID beat VG after equal-budget tuning on: " + ", ".join(lost) + ".")
-    edges = [
-        f"{k} {c.upper()} ({', '.join(edge_names(best[k][c]))})"
-        for k in PATHS
-        for c in ("pid", "vg")
-        if best[k][c] is not None and best[k][c].at_bounds
-    ]
+        out.append("PID beat VG after equal-budget tuning on: " + ", ".join(lost) + ".")
+    edges = [f"{k} {c.upper()} ({', '.join(edge_names(b))})" for k in PATHS
+             for c in ("pid", "vg") if (b := r.best[k][c]) is not None and b.at_bounds]  # fmt: skip
     if edges:
-        conclusions.append(
-            "Tuned gains at the edge of the search range (the optimum may lie "
-            "outside it): " + "; ".join(edges) + "."
-        )
+        out.append("Tuned gains at the edge of the search range (the optimum may lie "
+                   "outside it): " + "; ".join(edges) + ".")  # fmt: skip
+    return out
+
+
+def _transfer_and_noise_conclusions(r: TrackingResults) -> list[str]:
+    """(c) and (d): whose tuned gains transfer better to other paths, and whether a
+    tip sensor as noisy as an EM tracker could resolve the paper's reductions."""
+    out = []
+    penalty = transfer_penalties(r.cross)
     if penalty["pid"] and penalty["vg"]:
         gp = float(np.exp(np.mean(np.log(penalty["pid"]))))
         gv = float(np.exp(np.mean(np.log(penalty["vg"]))))
         better = "VG's" if gv < gp else "PID's"
-        conclusions.append(
+        out.append(
             f"Gains tuned on one path and run on another gave on average {gp:.3g}× (PID) and "
             f"{gv:.3g}× (VG) the mean S of gains tuned there (geometric mean over "
             f"{len(penalty['vg'])} pairs): {better} gains transferred better."
         )
     big = max(NOISE_LEVELS_M)
-    noisy = {k: _red((v := noise.get(("table2", k, big), {})).get("pid"), v.get("vg"))
-             for k in PATHS}  # fmt: skip
-    clean_max = max((t[c].mean_S or 0.0) for t in table2.values() for c in ("pid", "vg"))
-    dominated = floor[big] > clean_max
-    conclusions.append(
+    noisy = noisy_reductions(r)
+    clean_max = max((t[c].mean_S or 0.0) for t in r.table2.values() for c in ("pid", "vg"))
+    floor = r.noise_floor[big]
+    out.append(
         f"Measured through a tip sensor with {big * 1000:g} mm noise, the reductions with the "
-        "paper's gains become "
-        + ", ".join(f"{k} {red(noisy[k])}" for k in PATHS)
-        + " (noise-free: "
-        + ", ".join(f"{k} {red(table2[k]['reduction'])}" for k in PATHS)
-        + f"); the noise alone gives mean S {sci(floor[big])} m², "
-        + (
-            "more than any noise-free trial here, so such a sensor could not resolve the "
-            "difference."
-            if dominated
-            else "below the noise-free values."
-        )
-    )
-    conclusions += _chatter_conclusions(best, chat)
-    conclusions += _task_conclusions(extra["task"])
-    wide_verdict = {}
-    for kind, res in extra["wide"].items():
-        narrow = _red(tuned[kind]["pid"][0].mean_S, tuned[kind]["vg"][0].mean_S)
-        wider = _red(res["pid"][0].mean_S, res["vg"][0].mean_S)
-        wide_verdict[kind] = (narrow, wider)
+        "paper's gains become " + ", ".join(f"{k} {red(noisy[k])}" for k in PATHS)
+        + " (noise-free: " + ", ".join(f"{k} {red(r.table2[k]['reduction'])}" for k in PATHS)
+        + f"); the noise alone gives mean S {sci(floor)} m², "
+        + ("more than any noise-free trial here, so such a sensor could not resolve the "
+           "difference." if floor > clean_max else "below the noise-free values.")
+    )  # fmt: skip
+    return out
+
+
+def _wide_conclusions(r: TrackingResults) -> list[str]:
+    """(e): whether the verdict of (b) survives a wider search range, per re-tuned path."""
+    out = []
+    for kind, (narrow, wider) in wide_reductions(r).items():
+        res = r.wide[kind]
         edges = [f"{c.upper()} {', '.join(edge_names(res[c][0]))}" for c in ("pid", "vg")
                  if res[c][0].at_bounds]  # fmt: skip
         same = narrow is not None and wider is not None and (narrow >= 0) == (wider >= 0)
-        conclusions.append(
+        out.append(
             f"Re-tuned on the {kind} with ±{WIDE_SPAN_DECADES:g} decades (seed "
-            f"{cfg.seeds[0]}): {_verdict(wider, kind)} (±{SPAN_DECADES:g}: {red(narrow)}); "
-            + ("the verdict is unchanged" if same else "the verdict CHANGES")
-            + (f"; still at the edge: {'; '.join(edges)}" if edges else "")
-            + "."
-        )
-    data = {"table2_reduction": {k: table2[k]["reduction"] for k in PATHS},
-            "matched_reduction": {k: table2[k]["matched_reduction"] for k in PATHS},
-            "tuned_reduction": tuned_red, "seed_reductions": seed_reds,
-            "best_gains": {k: {c: (b.gains if (b := best[k][c]) else None) for c in
-                               ("pid", "vg")} for k in PATHS},
-            "budget": cfg.budget, "seeds": list(cfg.seeds),
-            "evaluations": {k: {c: [r.evaluations for r in tuned[k][c]] for c in ("pid", "vg")}
-                            for k in PATHS},
-            "noise_floor": floor, "noisy_reduction_table2": noisy,
-            "chatter": {"/".join(map(str, k)): v for k, v in chat.items()},
-            "task_space": {f"{k}/{w}/{sg:g}": {c: r.to_dict() for c, r in v.items()}
-                           for (k, w, sg), v in extra["task"].items()},
-            "wide_span_reduction": wide_verdict}  # fmt: skip
-    other = extra["other_damping"]
-    data["matched_osc_reduction"] = {k: table2[k]["matched_osc_reduction"] for k in PATHS}
-    data["kp_ratio"] = {k: table2[k]["kp_ratio"] for k in PATHS}
-    data["other_damping"] = {k: {key: other[k][key] for key in (
-        "reduction", "osc_reduction", "matched_reduction", "matched_osc_reduction",
-        "kp_ratio")} for k in PATHS}  # fmt: skip
-    return Section(title="Line, circle and spiral tracking: PID vs VG", markdown="".join(md),
-                   claims=claims, figures=figures, conclusions=conclusions, data=data,
-                   verdicts=_tracking_verdicts(table2, other, tuned_red),
-                   findings=_tracking_findings(table2, other, tuned_red))  # fmt: skip
+            f"{r.settings.seeds[0]}): {_verdict(wider, kind)} (±{SPAN_DECADES:g}: "
+            f"{red(narrow)}); " + ("the verdict is unchanged" if same else "the verdict CHANGES")
+            + (f"; still at the edge: {'; '.join(edges)}" if edges else "") + "."
+        )  # fmt: skip
+    return out
+
+
+def _data(r: TrackingResults) -> dict[str, object]:
+    """``Section["data"]``: the numbers behind the text, for tests and reuse (keys as
+    before the results were a dataclass)."""
+    pc = ("pid", "vg")
+    other = r.other_damping
+    return {
+        "table2_reduction": {k: r.table2[k]["reduction"] for k in PATHS},
+        "matched_reduction": {k: r.table2[k]["matched_reduction"] for k in PATHS},
+        "tuned_reduction": r.tuned_reduction, "seed_reductions": r.seed_reductions,
+        "best_gains": {k: {c: (b.gains if (b := r.best[k][c]) else None) for c in pc}
+                       for k in PATHS},
+        "budget": r.settings.budget, "seeds": list(r.settings.seeds),
+        "evaluations": {k: {c: [t.evaluations for t in r.tuned[k][c]] for c in pc}
+                        for k in PATHS},
+        "noise_floor": r.noise_floor, "noisy_reduction_table2": noisy_reductions(r),
+        "chatter": {"/".join(map(str, k)): v for k, v in r.chatter.items()},
+        "task_space": {f"{k}/{w}/{sg:g}": {c: t.to_dict() for c, t in v.items()}
+                       for (k, w, sg), v in r.task.items()},
+        "wide_span_reduction": wide_reductions(r),
+        "matched_osc_reduction": {k: r.table2[k]["matched_osc_reduction"] for k in PATHS},
+        "kp_ratio": {k: r.table2[k]["kp_ratio"] for k in PATHS},
+        "other_damping": {k: {key: other[k][key] for key in (
+            "reduction", "osc_reduction", "matched_reduction", "matched_osc_reduction",
+            "kp_ratio")} for k in PATHS},
+    }  # fmt: skip
