@@ -8,6 +8,8 @@ that the tip moves at a few cm/s, like the figures suggest.
 
 from __future__ import annotations
 
+from typing import Literal, overload
+
 from .controllers import PIDGains, VGGains
 from .errors import InvalidParameter
 
@@ -34,6 +36,12 @@ DEFAULT_DURATION_S: dict[str, float] = {
 }
 
 
+@overload
+def paper_gains(path_kind: str, controller: Literal["pid"]) -> PIDGains: ...
+@overload
+def paper_gains(path_kind: str, controller: Literal["vg"]) -> VGGains: ...
+@overload
+def paper_gains(path_kind: str, controller: str) -> PIDGains | VGGains: ...
 def paper_gains(path_kind: str, controller: str) -> PIDGains | VGGains:
     """The paper's gains for a path kind and controller ('pid' or 'vg')."""
     if path_kind not in PAPER_GAINS:

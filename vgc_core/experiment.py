@@ -27,6 +27,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
 
@@ -151,7 +152,9 @@ class Experiment:
         spec = self.conditions[run.condition].spec
         if self.noise is None:
             return spec
-        return dataclasses.replace(spec, noise=dataclasses.replace(self.noise, seed=run.seed))
+        # A noisy experiment seeds every run (schedule); Noise refuses a None seed.
+        seed = cast(int, run.seed)
+        return dataclasses.replace(spec, noise=dataclasses.replace(self.noise, seed=seed))
 
     def labels_for(self, run: ScheduledRun, experiment_id: str) -> dict[str, str]:
         """The ``labels`` record of ``run``'s recording (docs/recording-format.md)."""
@@ -262,7 +265,7 @@ def summarize(experiment: Experiment, records: list[RunRecord]) -> dict[str, obj
     by_condition: list[dict[int, RunRecord]] = [{} for _ in experiment.conditions]
     for rec in records:
         by_condition[rec.run.condition][rec.run.repeat] = rec
-    conditions = []
+    conditions: list[dict[str, Any]] = []
     for i, cond in enumerate(experiment.conditions):
         recs = by_condition[i]
         stats = {m: mean_ci([r.score(m) for r in recs.values()]).to_dict() for m in METRICS}
@@ -271,11 +274,11 @@ def summarize(experiment: Experiment, records: list[RunRecord]) -> dict[str, obj
             "path": cond.spec.path, "completed": sum(r.status == "completed" for r in recs.values()),
             "runs": experiment.repeats, **stats,
         })  # fmt: skip
-    comparisons = []
+    comparisons: list[dict[str, Any]] = []
     for a, b in experiment.pairs():
         ra, rb = by_condition[a], by_condition[b]
         repeats = range(experiment.repeats)
-        entry: dict[str, object] = {
+        entry: dict[str, Any] = {
             "a": a, "b": b, "a_label": experiment.conditions[a].label,
             "b_label": experiment.conditions[b].label,
         }  # fmt: skip

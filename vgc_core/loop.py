@@ -197,9 +197,9 @@ class ControlLoop:
             return self._result(*self._stopped_status(), stats)
         try:  # a hardware backend connects and moves to the start here
             preload = self.backend.prepare(plan)
-        except BackendFault as fault:
+        except BackendFault as err:
             self.backend.zero_outputs()
-            why = self._abort_reason or f"before the first step: {fault}"
+            why = self._abort_reason or f"before the first step: {err}"
             return self._result("aborted", why, stats)
         servo = ServoState(preload if self.controller.settings.preload_integral else None)
         status, reason = "completed", "the plan ran to its end"
@@ -216,10 +216,10 @@ class ControlLoop:
             block = SampleBlock.empty(k, n)
             try:
                 self.backend.run_block(self.controller, servo, plan, block)
-            except BackendFault as fault:
+            except BackendFault as err:
                 self.backend.zero_outputs()
                 # An abort (emergency stop) that made the backend fail names the cause.
-                status, reason = "aborted", self._abort_reason or str(fault)
+                status, reason = "aborted", self._abort_reason or str(err)
                 break
             fault = self._safety_fault(block)
             if fault is not None:

@@ -80,7 +80,9 @@ class PathSamples:
 class Path(Protocol):
     """What every path offers to the planner."""
 
-    kind: str
+    @property
+    def kind(self) -> str:
+        """The path's kind ('step', 'line', ...): read-only on the frozen paths."""
 
     def start_config(self) -> np.ndarray | None:
         """The configuration to start from, or None to solve it from the first point."""

@@ -30,7 +30,7 @@ import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import ClassVar, TypeAlias
+from typing import ClassVar, SupportsIndex, TypeAlias, cast
 
 __all__ = [
     "PROTOCOL_VERSION",
@@ -378,7 +378,8 @@ def _integer(where: str, value: object) -> int:
     if isinstance(value, bool):
         raise ValueError(f"{where} = {value!r} is a bool; an integer is expected")
     try:
-        return operator.index(value)  # int and numpy integers, not floats
+        # int and numpy integers, not floats (any other object: TypeError, caught below)
+        return operator.index(cast(SupportsIndex, value))
     except TypeError:
         raise ValueError(f"{where} = {value!r} is not an integer") from None
 
@@ -561,7 +562,7 @@ def _decode_payload(type_id: int, payload: bytes) -> Message:
         return Telemetry(
             board_time_us=f[0],
             ack_seq=f[1],
-            counts=tuple(f[2:8]),  # type: ignore[arg-type]
+            counts=tuple(f[2:8]),
             tip_m=_finite("Telemetry.tip_m", f[8:11]),  # type: ignore[arg-type]
             tip_time_us=f[11],
             status=f[12],

@@ -17,6 +17,7 @@ VG's k1, k2 follow one of three rules (``vg_gains``):
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import cast
 
 import numpy as np
 
@@ -42,6 +43,8 @@ __all__ = ["TrialSpec", "VG_GAIN_RULES", "plan_lambda_mean"]
 VG_GAIN_RULES = ("paper", "matched", "explicit")
 
 Vec = tuple[float, ...]
+_Config4 = tuple[float, float, float, float]
+_Vec3 = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -133,21 +136,26 @@ class TrialSpec:
     def build_path(self) -> Path:
         """The desired path (raises InvalidParameter on bad values)."""
         kind = self.path
+        # The paths check the lengths of what they are given (InvalidParameter), hence
+        # the casts from the spec's variable-length tuples.
         if kind == "waypoints":
-            return WaypointPath(points_m=tuple(map(tuple, self.points_m)), times_s=self.times_s)
+            assert self.points_m is not None  # __post_init__ requires them for waypoints
+            points = cast(tuple[_Vec3, ...], tuple(map(tuple, self.points_m)))
+            return WaypointPath(points_m=points, times_s=self.times_s)
         if kind == "step":
-            base = StepPath()
+            step = StepPath()
             return StepPath(
-                start=self.start or base.start,
-                displacement_m=self.displacement_m or base.displacement_m,
+                start=cast(_Config4, self.start or step.start),
+                displacement_m=cast(_Vec3, self.displacement_m or step.displacement_m),
             )
         if kind == "line":
-            base = LinePath()
-            return LinePath(start=self.start or base.start, end=self.end or base.end)
+            line = LinePath()
+            return LinePath(start=cast(_Config4, self.start or line.start),
+                            end=cast(_Config4, self.end or line.end))  # fmt: skip
         if kind == "circle":
-            base = CirclePath()
-            radius = base.radius_m if self.radius_m is None else self.radius_m
-            return CirclePath(start=self.start or base.start, radius_m=radius)
+            circle = CirclePath()
+            radius = circle.radius_m if self.radius_m is None else self.radius_m
+            return CirclePath(start=cast(_Config4, self.start or circle.start), radius_m=radius)
         return default_path(kind)
 
     def build_controller(

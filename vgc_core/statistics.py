@@ -89,6 +89,7 @@ class Reduction:
             return f"no difference resolved at n = {n} ({b} against {a}: {span} lower)"
         if self.value > 0:
             return f"{b} lower: {span}"
+        assert self.low is not None and self.high is not None  # set with value by reduction()
         neg = f"{_pct(-self.value)} [{_pct(-self.high)}, {_pct(-self.low)}]"
         return f"{b} higher: {neg}"
 

@@ -27,7 +27,7 @@ import time
 import tty
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import TextIO, cast
 
 import numpy as np
 
@@ -182,7 +182,7 @@ class VirtualRig:
         """(rig time, what happened): watchdog trips, injected faults (for tests)."""
         self._warm = False
         self.command_log = None if command_log is None else Path(command_log)
-        self._log = None if command_log is None else _open_log(self.command_log)
+        self._log = None if self.command_log is None else _open_log(self.command_log)
 
     # -- transports --------------------------------------------------------------
     def open_pty(self) -> str:
@@ -220,7 +220,7 @@ class VirtualRig:
         self.sim.state[:], self.sim.time_s = state, time_s
         tip = tip_position(self.geometry, self.sim.state[:4])
         telemetry = sp.Telemetry(board_time_us=0, ack_seq=0, counts=self.counts(),
-                                 tip_m=tuple(float(v) for v in tip), tip_time_us=0,
+                                 tip_m=cast(sp.Vec3, tuple(float(v) for v in tip)), tip_time_us=0,
                                  status=0)  # fmt: skip
         sp.FrameDecoder().feed(sp.encode_frame(telemetry, 0))
         self._warm = True
@@ -346,9 +346,9 @@ class VirtualRig:
         lengths = self.sim.encoder_lengths()
         return np.rint((lengths - self.rod_zero_m) * self.counts_per_m).astype(np.int64)
 
-    def counts(self) -> tuple[int, ...]:
+    def counts(self) -> sp.Ints6:
         """What the encoders report (relative to where the board was homed)."""
-        return tuple(int(v) for v in self._raw_counts() - self.board.home_counts)
+        return cast(sp.Ints6, tuple(int(v) for v in self._raw_counts() - self.board.home_counts))
 
     def _tracker_sample(self, now: float) -> tuple[np.ndarray, int, bool]:
         if now >= self._tracker_next:
@@ -378,7 +378,7 @@ class VirtualRig:
         now = self.now()
         tip, tip_t, valid = self._tracker_sample(now)
         return sp.Telemetry(board_time_us=int(now * 1e6) & 0xFFFFFFFF, ack_seq=ack_seq,
-                            counts=self.counts(), tip_m=tuple(float(v) for v in tip),
+                            counts=self.counts(), tip_m=cast(sp.Vec3, tuple(float(v) for v in tip)),
                             tip_time_us=tip_t, status=self._status(now, valid))  # fmt: skip
 
     def _latch(self, code: sp.FaultCode, text: str) -> None:
@@ -435,7 +435,8 @@ class VirtualRig:
             self._send(sp.HelloAck(
                 protocol_version=sp.PROTOCOL_VERSION, motors=6, capabilities=caps,
                 counts_per_m=self.counts_per_m,
-                rod_zero_m=tuple(float(v) for v in self.rod_zero_m), watchdog_ms=b.watchdog_ms,
+                rod_zero_m=cast(sp.Floats6, tuple(float(v) for v in self.rod_zero_m)),
+                watchdog_ms=b.watchdog_ms,
                 voltage_limit_v=self.voltage_limit_v, firmware="vgc-rig 1",
             ))  # fmt: skip
         elif isinstance(message, sp.SetVoltages):
@@ -475,8 +476,10 @@ class VirtualRig:
         if isinstance(message, sp.SetVoltages):
             entry["volts"] = list(message.volts)
             entry["applied"] = not self.board.fault
+        log = self._log
+        assert log is not None  # called only with a command log open
         with contextlib.suppress(OSError, ValueError):  # a full disk must not stop the board
-            self._log.write(json.dumps(entry) + "\n")
+            log.write(json.dumps(entry) + "\n")
 
     # -- for tests and the CLI -------------------------------------------------------
     @property

@@ -22,6 +22,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass
+from typing import Protocol, TypeVar, cast
 
 import numpy as np
 
@@ -35,6 +36,17 @@ from ..planning import TrialPlan
 from .base import SampleBlock
 
 __all__ = ["SerialRobot", "SerialLimits"]
+
+_M = TypeVar("_M", bound=sp.Message)
+
+
+class _Port(Protocol):
+    """What is used of a pyserial port (``serial.serial_for_url``)."""
+
+    def read(self, size: int = 1) -> bytes: ...
+    def write(self, data: bytes) -> int | None: ...
+    def close(self) -> None: ...
+
 
 NO_ANSWER_ADVICE = "is it connected and powered, and is this its port?"
 NO_HELLO_ADVICE = (
@@ -89,7 +101,7 @@ class SerialRobot:
         self.baudrate = baudrate
         self.limits = limits or SerialLimits()
         self.watchdog_ms = watchdog_ms
-        self._port = None
+        self._port: _Port | None = None
         self._decoder = sp.FrameDecoder()
         self._seq_in = sp.SeqCounter()
         self._seq = 0
@@ -220,14 +232,14 @@ class SerialRobot:
                 raise BackendFault(f"the serial port {self.url} failed on write: {err}") from None
         return seq
 
-    def _receive(self, kind: type, deadline: float, reply_to: int | None = None,
+    def _receive(self, kind: type[_M], deadline: float, reply_to: int | None = None,
                  give_up: bool = True, what: str = "",
-                 advice: str = NO_ANSWER_ADVICE) -> sp.Message | None:  # fmt: skip
+                 advice: str = NO_ANSWER_ADVICE) -> _M | None:  # fmt: skip
         """The answer of type ``kind`` (to command ``reply_to`` if given: a late answer to
         an earlier command is kept only as a fallback). At the deadline: the newest
         answer seen, else a timeout fault (``give_up``) or None. A board Fault frame
         raises at once."""
-        newest = None
+        newest: _M | None = None
         while True:
             port = self._port
             if port is None:
@@ -254,8 +266,8 @@ class SerialRobot:
                 raise BackendFault(f"no answer from the board {what} (timeout): {advice}")
             time.sleep(0.00005)
 
-    def _request(self, message: sp.Message, kind: type, timeout_s: float, tries: int = 4,
-                 advice: str = NO_ANSWER_ADVICE) -> sp.Message:  # fmt: skip
+    def _request(self, message: sp.Message, kind: type[_M], timeout_s: float, tries: int = 4,
+                 advice: str = NO_ANSWER_ADVICE) -> _M:  # fmt: skip
         """Send and wait for the answer; a lost frame is sent again (set-up messages are
         idempotent), ``tries`` times within ``timeout_s`` in all. ``advice`` ends the
         fault's message when no answer comes: what the operator should check."""
@@ -266,7 +278,9 @@ class SerialRobot:
             last = attempt == tries - 1  # the last try raises BackendFault at its deadline
             answer = self._receive(kind, deadline, give_up=last, what=what, advice=advice)
             if answer is not None or last:
+                assert answer is not None  # the last try (give_up) raises rather than return None
                 return answer
+        raise AssertionError(f"tries = {tries}: at least one try is needed")
 
     def _check_link(self) -> None:
         bad = self._decoder.crc_errors + self._decoder.framing_errors - self._bad0
@@ -284,6 +298,7 @@ class SerialRobot:
             why = "watchdog" if t.status & sp.ST_WATCHDOG else "a latched fault"
             raise BackendFault(f"the board has stopped its outputs ({why})")
         hello = self.hello
+        assert hello is not None  # set by connect before any telemetry is taken
         rods = np.array(sp.rod_lengths(t.counts, hello.counts_per_m, hello.rod_zero_m))
         lim = self.limits
         travel = np.abs(rods - self._rod_zero)
@@ -402,7 +417,7 @@ class SerialRobot:
         volts = tuple(float(min(lim, max(-lim, v))) for v in w.u)
         previous = self._rods.copy()
         previous_t = self._telemetry.board_time_us if self._telemetry is not None else None
-        seq = self._send(sp.SetVoltages(volts=volts))
+        seq = self._send(sp.SetVoltages(volts=cast(sp.Floats6, volts)))  # six motors: len(w.u)
         # Wait for the answer until shortly before the next step. A lost or corrupted
         # answer is tolerated (the next step reuses this measurement, and the link
         # counters grow); silence longer than reply_timeout_s is a fault.

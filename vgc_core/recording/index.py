@@ -277,7 +277,8 @@ class RecordingIndex:
         an unchanged index answers a repeated query from a small cache."""
         if sync:
             self.sync()
-        where, args = [], []
+        where: list[str] = []
+        args: list[str | int] = []
         for column, value in (("path_kind", q.path_kind), ("controller", q.controller),
                               ("status", q.status), ("experiment", q.experiment)):  # fmt: skip
             if value is not None:

@@ -46,6 +46,7 @@ from mcap.records import (
     Schema,
 )
 from mcap.stream_reader import breakup_chunk
+from mcap.summary import Summary
 from mcap.writer import CompressionType, Writer
 
 from ..backends.base import SampleBlock
@@ -61,6 +62,7 @@ from .integrity import (
     remembered,
     summary_problem,
 )
+from .integrity import Footer as DataFooter
 from .legacy import lacks_osc, osc_at_steps
 from .names import display_name, open_recording_file, resolve_recording
 
@@ -259,8 +261,8 @@ class Recording:
         self._facts: TrialFacts | None = None
         self._end_facts: EndFacts | None = None
         self._scan: _Scan | None = None
-        self._summary = None
-        self._footer = None
+        self._summary: Summary | None = None
+        self._footer: DataFooter | None = None
         self._topics: dict[str, int] = {}
         self._file: BinaryIO | None = None
         self._reader: SeekingReader | None = None
@@ -320,7 +322,8 @@ class Recording:
         metas = self._open_indexed()
         if metas is not None and verify:
             whole = self.size_bytes <= CRC_CHECK_MAX_BYTES
-            for problem in remembered(st, lambda: self._verification(metas, whole), whole):
+            indexed = metas
+            for problem in remembered(st, lambda: self._verification(indexed, whole), whole):
                 if problem.startswith(_COLUMNS_DAMAGED):
                     self._note(problem)
                     self._columns_bad = True
@@ -331,12 +334,23 @@ class Recording:
         if metas is None:
             if self._scan is None:
                 self._fall_back_to_scan(None)
-            metas = self._scan.metadata
+            metas = self._scanned().metadata
         self._take_metadata(metas)
 
     def _fd(self) -> int:
         assert self._file is not None
         return self._file.fileno()
+
+    def _scanned(self) -> _Scan:
+        scan = self._scan
+        assert scan is not None  # set by _fall_back_to_scan
+        return scan
+
+    @property
+    def _trial(self) -> TrialFacts:
+        facts = self._facts
+        assert facts is not None  # read with the metadata when the file is opened
+        return facts
 
     def _check_magic(self) -> None:
         if self.size_bytes == 0:
@@ -356,9 +370,11 @@ class Recording:
         if bad is not None:
             self._fall_back_to_scan(bad)
             return None
+        f = self._file
+        assert f is not None  # _fd() above needed it
         try:
-            self._file.seek(0)
-            reader = SeekingReader(self._file, validate_crcs=True,
+            f.seek(0)
+            reader = SeekingReader(f, validate_crcs=True,
                                    record_size_limit=self.size_bytes)  # fmt: skip
             summary = reader.get_summary()
             metas = list(reader.iter_metadata()) if summary is not None else None
@@ -367,12 +383,14 @@ class Recording:
             return None
         if metas is None:
             return None
+        assert summary is not None  # metas are read only with a summary
         self._summary, self._reader, self._footer = summary, reader, footer
         self._topics = {c.topic: c.id for c in summary.channels.values()}
         return metas
 
     def _verification(self, metas: list[Metadata], whole: bool) -> list[str]:
         """Problems a full check finds: the data CRC (if ``whole``), then the columns."""
+        assert self._footer is not None  # only after _open_indexed read the summary
         bad = data_problem(self._fd(), self._footer, check_crc=whole)
         if bad is not None:
             return [bad]
@@ -416,11 +434,11 @@ class Recording:
 
     @property
     def rate_hz(self) -> float:
-        return self._facts.rate_hz
+        return self._trial.rate_hz
 
     @property
     def sample_period_s(self) -> float:
-        return self._facts.sample_period_s
+        return self._trial.sample_period_s
 
     def _time_range_ns(self) -> tuple[int, int]:
         if self._summary is not None and self._summary.statistics is not None:
@@ -437,7 +455,7 @@ class Recording:
         _start, stop = self._time_range_ns()
         if stop == 0:
             return None
-        return (stop - self._facts.start_time_ns) / 1e9 + 1.0 / self.rate_hz
+        return (stop - self._trial.start_time_ns) / 1e9 + 1.0 / self.rate_hz
 
     def summary(self) -> RecordingSummary:
         end = self._end_facts
@@ -466,13 +484,15 @@ class Recording:
                 return self._indexed_attachment(name)
             except Exception as err:  # noqa: BLE001 - a damaged index or record: scan
                 self._fall_back_to_scan(f"reading the attachments failed ({type(err).__name__})")
-        found = [a for a in self._scan.attachments if a.name == name]
+        found = [a for a in self._scanned().attachments if a.name == name]
         return found[0].data if found else None
 
     def _indexed_attachment(self, name: str) -> bytes | None:
         """Attachment ``name`` through the summary's index, CRC checked; ValueError if
         the index does not point at an attachment record of its length."""
-        for index in self._summary.attachment_indexes:
+        summary = self._summary
+        assert summary is not None  # read through the index only while there is one
+        for index in summary.attachment_indexes:
             if index.name != name:
                 continue
             record = os.pread(self._fd(), index.length, index.offset)
@@ -495,7 +515,7 @@ class Recording:
         decompressed, so a seek costs the same anywhere in any length of recording.
         Messages that are not JSON objects are skipped (and noted as a problem).
         """
-        t0 = self._facts.start_time_ns
+        t0 = self._trial.start_time_ns
         start_ns = None if start_s is None else t0 + int(round(start_s * 1e9))
         end_ns = None if end_s is None else t0 + int(round(end_s * 1e9))
         if self._scan is not None:
@@ -503,7 +523,9 @@ class Recording:
             return
         last = -1
         try:
-            for _schema, _channel, m in self._reader.iter_messages(
+            reader = self._reader
+            assert reader is not None  # an indexed file (no scan) keeps its reader
+            for _schema, _channel, m in reader.iter_messages(
                 topics=[topic], starting_at=start_ns, ending_before=end_ns, log_time_order=True
             ):
                 msg = self._message(m)
@@ -522,9 +544,9 @@ class Recording:
         self, topic: str, start_ns: int | None, end_ns: int | None
     ) -> Iterator[tuple[float, dict]]:
         self._scan_messages()
-        t0 = self._facts.start_time_ns
+        t0 = self._trial.start_time_ns
         cid = self._topics.get(topic)
-        for m in self._scan.messages:
+        for m in self._scanned().messages:
             if m.channel_id != cid:
                 continue
             if (start_ns is None or m.log_time >= start_ns) and (

@@ -187,7 +187,7 @@ class TrialRecorder:
                     self._write_end(item[1])
                     return
                 if self.error is None and time.monotonic() - self._last_flush >= FLUSH_EVERY_S:
-                    self._writer.flush()
+                    self._mcap().flush()
                     self._last_flush = time.monotonic()
             except (OSError, ValueError) as err:
                 if item is not None and isinstance(item, tuple) and item[0] == "end":
@@ -197,13 +197,18 @@ class TrialRecorder:
                     f"writing the recording failed: {getattr(err, 'strerror', None) or err}"
                 )
 
+    def _mcap(self) -> Writer:
+        w = self._writer
+        assert w is not None  # open() sets it before anything is written
+        return w
+
     def _ns(self, t: float) -> int:
         return self._t0_ns + int(round(t * 1e9))
 
     def _write_block(self, block: SampleBlock) -> None:
         for key, attr in fmt.COLUMNS.items():
             self._columns[key].append(getattr(block, attr))
-        w = self._writer
+        w = self._mcap()
         state = self._channels[fmt.TOPIC_STATE]
         for i, payload in enumerate(fmt.state_payloads(block)):
             ns = self._ns(float(block.t[i]))
@@ -224,7 +229,7 @@ class TrialRecorder:
 
     def _log(self, t: float, level: int, text: str) -> None:
         ns = self._ns(t)
-        self._writer.add_message(
+        self._mcap().add_message(
             self._channels[fmt.TOPIC_LOG], ns, fmt.log_message(ns, level, text), ns
         )
 
@@ -242,7 +247,7 @@ class TrialRecorder:
     def _columns_npz(self) -> bytes:
         buf = io.BytesIO()
         arrays = {k: np.concatenate(v) if v else np.zeros(0) for k, v in self._columns.items()}
-        np.savez(buf, **arrays)
+        np.savez(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub matches **arrays against allow_pickle: bool
         return buf.getvalue()
 
     def _close_file(self) -> None:

@@ -1,0 +1,20 @@
+"""The type checker passes on vgc_core ([tool.mypy] in pyproject.toml says what it checks).
+
+mypy keeps an incremental cache (.mypy_cache): a run with nothing changed takes a
+second or two, a cold one about ten seconds.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_mypy_reports_no_errors():
+    out = subprocess.run(
+        [sys.executable, "-m", "mypy"], cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
+    assert out.returncode == 0, f"mypy failed (exit {out.returncode}):\n{out.stdout}{out.stderr}"
