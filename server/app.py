@@ -65,12 +65,8 @@ def create_app(settings: Settings) -> FastAPI:
         # From the event loop itself: if it stalls, the beats stop and the robot process
         # aborts a running trial (server/robot/estop.py).
         heartbeat = asyncio.create_task(_heartbeat(manager), name="robot-heartbeat")
-        await asyncio.to_thread(manager.open)
-        scene = None
-        if settings.scene:  # the geometry comes from the robot process
-            scene = ArmScene(await asyncio.to_thread(lambda: manager.geometry))
-        app.state.scene = scene
-        manager.scene = scene
+        await asyncio.to_thread(manager.open)  # and the scene, once the geometry is known
+        app.state.scene = manager.scene
         app.state.experiments.open()
         # Everything loaded so far lives as long as the server: keep the collector from
         # walking it again in every full collection (one took ~140 ms of the event loop,
@@ -84,11 +80,9 @@ def create_app(settings: Settings) -> FastAPI:
             for job in app.state.tune.list():
                 if job.status == "running":
                     app.state.tune.cancel(job.id, "cancelled: the server is shutting down")
-            await asyncio.to_thread(manager.shutdown)
+            await asyncio.to_thread(manager.shutdown)  # the robot first, then the scene
             await asyncio.to_thread(app.state.experiments.close)
             app.state.work.close()
-            if scene is not None:
-                await asyncio.to_thread(scene.close)
             heartbeat.cancel()
 
     app = FastAPI(
@@ -105,7 +99,8 @@ def create_app(settings: Settings) -> FastAPI:
     )
     app.state.settings = settings
     app.state.hub = TelemetryHub()
-    app.state.manager = TrialManager(settings, app.state.hub)
+    app.state.manager = TrialManager(settings, app.state.hub,
+                                     make_view=ArmScene if settings.scene else None)  # fmt: skip
     app.state.experiments = ExperimentQueue(app.state.manager, settings.recordings,
                                             simulated=settings.backend == "sim")  # fmt: skip
     app.state.index = RecordingIndex(settings.recordings)

@@ -21,8 +21,10 @@ import dataclasses
 import itertools
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
+from typing import Protocol
 
 import numpy as np
 
@@ -37,7 +39,18 @@ from .robot.handle import DESCRIBE_TIMEOUT_S
 from .settings import Settings
 from .telemetry import TelemetryHub
 
-__all__ = ["Trial", "TrialManager", "EstopReceipt"]
+__all__ = ["Trial", "TrialManager", "TrialView", "EstopReceipt"]
+
+
+class TrialView(Protocol):
+    """A view fed by the manager with every trial's path, blocks and end (the 3-D
+    scene, ``server/scene.py``); called on the robot process's reader thread."""
+
+    def start_trial(self, desired_path: np.ndarray, label: str) -> None: ...
+    def __call__(self, block: SampleBlock) -> None: ...
+    def end_trial(self, status: str, reason: str) -> None: ...
+    def close(self) -> None: ...
+
 
 ACTIVE = ("planning", "running", "stopping")
 START_TIMEOUT_S = 120.0
@@ -119,9 +132,13 @@ def _result_dict(result: TrialResult | None) -> dict[str, object] | None:
 class TrialManager:
     """Starts, stops and remembers trials on the server's robot."""
 
-    def __init__(self, settings: Settings, hub: TelemetryHub) -> None:
+    def __init__(self, settings: Settings, hub: TelemetryHub,
+                 make_view: Callable[[Geometry], TrialView] | None = None) -> None:  # fmt: skip
+        """``make_view(geometry)`` builds the view (the 3-D scene) once the robot process
+        has said what the robot's geometry is, in ``open``; the manager owns it then."""
         self.settings = settings
         self.hub = hub
+        self._make_view = make_view
         self.robot = RobotProcess(settings, self._on_block, self._on_finished)
         self._lock = threading.Lock()
         """Guards starting (one trial at a time) and the trial table."""
@@ -134,8 +151,8 @@ class TrialManager:
         self._newest_config: np.ndarray | None = None
         self.version = 0
         """Counts state changes of trials (a cache of answers is keyed by it)."""
-        self.scene = None
-        """The 3-D scene (ArmScene), set by the app when it runs one."""
+        self.scene: TrialView | None = None
+        """The view built by ``make_view`` in ``open`` (None without one)."""
         self.before_trial: list = []
         """Called (no arguments) just before a trial starts: a tune job steps aside."""
         self.reserved_by: tuple[str, str] | None = None
@@ -143,12 +160,18 @@ class TrialManager:
 
     # -- lifecycle -----------------------------------------------------------------
     def open(self) -> None:
-        """Start the robot process (the app's lifespan calls this)."""
+        """Start the robot process and, with a ``make_view``, build the view for its
+        geometry (the app's lifespan calls this, in a thread: it waits for the robot)."""
         self.robot.start()
+        if self._make_view is not None:
+            self.scene = self._make_view(self.robot.geometry)
 
     def shutdown(self) -> None:
-        """Abort a running trial (its recording is finished), wait, end the robot process."""
+        """Abort a running trial (its recording is finished), wait, end the robot process,
+        then close the view."""
         self.robot.close()
+        if self.scene is not None:
+            self.scene.close()
 
     # -- queries -------------------------------------------------------------------
     @property
