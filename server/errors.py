@@ -8,6 +8,8 @@ bad input.
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -37,6 +39,10 @@ __all__ = [
     "install",
     "ERRORS",
 ]
+
+
+Responses = dict[int | str, dict[str, Any]]
+"""A route's ``responses=`` (FastAPI's type for it): status code to its OpenAPI entry."""
 
 
 class ErrorBody(BaseModel):
@@ -176,7 +182,7 @@ def _public_message(message: str, request: Request | None) -> str:
 
 
 def _body(err: VgcError, request: Request | None = None) -> dict[str, object]:
-    body = {"error": err.code, "message": _public_message(str(err), request)}
+    body: dict[str, object] = {"error": err.code, "message": _public_message(str(err), request)}
     if isinstance(err, TrialConflict):
         body["trial_id"] = err.trial_id
     if isinstance(err, ExperimentRunning):
@@ -184,7 +190,7 @@ def _body(err: VgcError, request: Request | None = None) -> dict[str, object]:
     return body
 
 
-def validation_message(errors: list[dict]) -> str:
+def validation_message(errors: Sequence[Mapping[str, Any]]) -> str:
     """Pydantic's errors as one sentence: where, an excerpt of the value, what is wrong."""
     parts = []
     for e in errors[:5]:

@@ -161,7 +161,9 @@ def _preset_gains(preset: str | GainPresetIn, controller: str) -> GainsIn:
     return GainsIn(k1=g.k1, ki=g.ki, k2=g.k2)
 
 
-def _preset_rule(preset: str | GainPresetIn, controller: str) -> str | None:
+def _preset_rule(
+    preset: Literal["paper", "matched"] | GainPresetIn, controller: str
+) -> Literal["paper", "matched", "explicit"] | None:
     if controller != "vg":
         return None
     if isinstance(preset, str):

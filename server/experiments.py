@@ -35,6 +35,7 @@ import threading
 import time
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import cast
 
 from vgc_core.errors import VgcError
 from vgc_core.experiment import Experiment, RunRecord, scores_of, summarize
@@ -257,6 +258,7 @@ class ExperimentQueue:
                     self._cv.wait()
                 if self._closed:
                     return
+                assert job is not None  # the wait above ends with a job unless closed
                 state, rec = job
                 state.status = "running"
                 self.manager.reserved_by = (state.id, state.experiment.name)
@@ -299,10 +301,11 @@ class ExperimentQueue:
             with contextlib.suppress(VgcError):
                 self.manager.stop(trial.id)
         trial.done.wait()
-        result = trial.to_public()["result"] or {}
+        # The public result is the TrialResult's dict (its reason a str), or None.
+        result = cast("dict[str, object] | None", trial.to_public()["result"]) or {}
         with self._cv:
             rec.status = trial.status
-            rec.reason = result.get("reason")
+            rec.reason = cast("str | None", result.get("reason"))
             rec.scores = scores_of(result)
             if _to_rerun(rec) and state.status == "running":
                 state.status = "paused"

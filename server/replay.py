@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -165,7 +166,7 @@ def _pose(config: object) -> np.ndarray | None:
 class Replay:
     """One or two tracks on one timeline, with play/pause, speed and scrubbing."""
 
-    def __init__(self, sources: list[Path | Recording]) -> None:
+    def __init__(self, sources: Sequence[Path | Recording]) -> None:
         """Tracks of one or two recordings (open Recordings or paths). On an error every
         recording given or opened is closed."""
         self.tracks: list[ReplayTrack] = []

@@ -18,6 +18,7 @@ import math
 import threading
 import time
 from collections import deque
+from typing import TypedDict
 
 import numpy as np
 import viser
@@ -67,11 +68,23 @@ def _disk_mesh(radius: float, height: float, sides: int = 24) -> tuple[np.ndarra
     return verts.astype(np.float32), np.array(faces, dtype=np.uint32)
 
 
+class _Latest(TypedDict):
+    """The newest live sample the scene shows."""
+
+    t: float
+    target: np.ndarray
+    lam: float
+    kp: float
+    kd: float
+    S: float
+    S_osc: float
+
+
 def _m2(value: float) -> str:
     return "–" if math.isnan(value) else f"{value:.3g} m²"
 
 
-def _values_text(latest: dict[str, object] | None) -> str:
+def _values_text(latest: _Latest | None) -> str:
     """The live numbers as a small markdown table."""
     head = "| t | \\|Λ\\| | kp (V/m) | kd (V s/m) | S | S_osc |\n|---|---|---|---|---|---|\n"
     if latest is None:
@@ -111,7 +124,7 @@ class ArmScene:
         self.frames_rendered = 0
         self._rendered_at = 0.0
         self._lock = threading.Lock()
-        self._latest: dict[str, object] | None = None
+        self._latest: _Latest | None = None
         self._config = np.zeros(4)
         self._trail: deque[np.ndarray] = deque(maxlen=TRAIL_POINTS)
         self._trail_dirty = True
@@ -242,8 +255,8 @@ class ArmScene:
             for node in self._ghost_nodes():
                 node.visible = False
             if redraw:
-                self.desired.points = np.zeros((1, 2, 3))
-                self.trail.points = np.zeros((1, 2, 3))
+                self.desired.points = np.zeros((1, 2, 3), dtype=np.float32)
+                self.trail.points = np.zeros((1, 2, 3), dtype=np.float32)
                 self.status.content = "**idle** — the robot at rest"
                 self.values.content = _values_text(None)
 
@@ -338,14 +351,18 @@ class ArmScene:
         mode = "playing" if replay.playing else "paused"
         with self.server.atomic():
             self._draw_arm(a.config, self.backbone, self.rods, self.disks, self.gripper)
-            self.trail.points = _segments(a.trail) if len(a.trail) > 1 else np.zeros((1, 2, 3))
+            self.trail.points = (
+                _segments(a.trail) if len(a.trail) > 1 else np.zeros((1, 2, 3), dtype=np.float32)
+            )
             self.target.position = a.target
             if len(shown) > 1:
                 b = shown[1]
                 self._draw_arm(b.config, self.ghost_backbone, self.ghost_rods, self.ghost_disks,
                                self.ghost_gripper)  # fmt: skip
                 self.ghost_trail.points = (
-                    _segments(b.trail) if len(b.trail) > 1 else np.zeros((1, 2, 3))
+                    _segments(b.trail)
+                    if len(b.trail) > 1
+                    else np.zeros((1, 2, 3), dtype=np.float32)
                 )
             self.status.content = (
                 f"**replay** ({mode}, {replay.speed:g}×) — {names}: "

@@ -106,7 +106,8 @@ class TelemetryHub:
         for viewer in list(self._viewers):
             for frame in frames:
                 if frame["type"] == "sample":
-                    t = float(frame["t"])
+                    t = frame["t"]
+                    assert isinstance(t, float)  # _frames writes float(block.t[i])
                     if t < viewer.last_t:  # a new trial started
                         viewer.last_t = -math.inf
                     if t - viewer.last_t < 1.0 / viewer.rate_hz - 1e-9:

@@ -1,7 +1,8 @@
-"""The type checker passes on vgc_core ([tool.mypy] in pyproject.toml says what it checks).
+"""The type checker passes on vgc_core, server and vgc_cli ([tool.mypy] in pyproject.toml
+says what it checks, with the pydantic plugin for the API models).
 
 mypy keeps an incremental cache (.mypy_cache): a run with nothing changed takes a
-second or two, a cold one about ten seconds.
+second or two, a cold one about fifteen seconds.
 """
 
 from __future__ import annotations

@@ -11,10 +11,18 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from typing import TypedDict
 
 from vgc_core import ArmDynamics, InvalidParameter, make_plant
 from vgc_core.dynamics import DAMPING_PER
 from vgc_core.plants import PLANT_KINDS, Plant
+
+
+class SimulatedPlant(TypedDict, total=False):
+    """The keyword arguments that choose the simulated robot's models (none: defaults)."""
+
+    plant: Plant
+    dynamics: ArmDynamics
 
 
 def add_plant_options(p: argparse.ArgumentParser) -> None:

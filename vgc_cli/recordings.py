@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import TypedDict, cast
 
 from vgc_core import NotARecording
 from vgc_core.errors import VgcError
@@ -51,6 +52,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     rec.set_defaults(handler=execute_recover)
 
 
+class _Listed(TypedDict):
+    """The fields of an index row (``RecordingIndex.query``) that the table shows."""
+
+    name: str
+    start_time: str | None
+    duration_s: float | None
+    backend: str
+    controller: str
+    path_kind: str
+    mean_S: float | None
+    status: str
+    tags: list[str]
+
+
 def _fmt_s(value: float | None) -> str:
     return "-" if value is None or math.isnan(value) else f"{value:.3g}"
 
@@ -72,7 +87,7 @@ def execute_ls(args: argparse.Namespace) -> int:
         f"{'path':<9} {'mean S':>9} {'status':<10} tags"
     )
     print(head)
-    for s in rows:
+    for s in cast(list[_Listed], rows):  # the index's rows are JSON objects of these fields
         start = (s["start_time"] or "")[:19].replace("T", " ")
         dur = "-" if s["duration_s"] is None else f"{s['duration_s']:.2f}"
         print(f"{s['name']:<40} {start:<20} {dur:>7} {s['backend']:<7} {s['controller']:<4} "

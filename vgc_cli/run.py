@@ -7,6 +7,7 @@ import sys
 
 from vgc_core import (
     GEOMETRY_PRESETS,
+    Geometry,
     InvalidParameter,
     RecordingWriteError,
     load_waypoints_csv,
@@ -20,7 +21,7 @@ from vgc_core.spec import VG_GAIN_RULES, TrialSpec
 
 from .backend_options import add_backend_options
 from .output import fail, print_json
-from .plant_options import add_plant_options, is_default, plant_from_args
+from .plant_options import SimulatedPlant, add_plant_options, is_default, plant_from_args
 from .progress import ProgressBar
 
 EXIT_OK = 0
@@ -120,13 +121,17 @@ def _tuple(values: list[float] | None) -> tuple[float, ...] | None:
     return None if values is None else tuple(values)
 
 
+class _Simulated(SimulatedPlant, total=False):
+    geometry: Geometry
+
+
 def execute(args: argparse.Namespace) -> int:
     try:
         spec = build_spec(args)
         spec.build_path()  # bad path values are refused here, with the flags named
         duration = spec.duration
         plant, dynamics = plant_from_args(args)
-        simulated: dict[str, object] = (
+        simulated: _Simulated = (
             {} if is_default(plant, dynamics) else {"plant": plant, "dynamics": dynamics}
         )
         if args.geometry != "default":

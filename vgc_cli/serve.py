@@ -7,12 +7,13 @@ import os
 import signal
 import sys
 from pathlib import Path
+from types import FrameType
 
 from vgc_core import InvalidParameter
 
 from .backend_options import add_backend_options
 from .output import fail
-from .plant_options import add_plant_options, is_default, plant_from_args
+from .plant_options import SimulatedPlant, add_plant_options, is_default, plant_from_args
 
 PING_S = 5.0
 """WebSocket keepalive: ping every PING_S seconds, drop a client that has not answered
@@ -77,7 +78,9 @@ def execute(args: argparse.Namespace) -> int:
 
     try:
         plant, dynamics = plant_from_args(args)
-        simulated = {} if is_default(plant, dynamics) else {"plant": plant, "dynamics": dynamics}
+        simulated: SimulatedPlant = (
+            {} if is_default(plant, dynamics) else {"plant": plant, "dynamics": dynamics}
+        )
         settings = Settings(
             host=args.host, port=args.port, backend=args.backend, recordings=args.recordings,
             token=_token(args), serial_port=args.serial_port, watchdog_ms=args.watchdog_ms,
@@ -107,7 +110,7 @@ def _serve(app, settings) -> None:
     import uvicorn
 
     class Server(uvicorn.Server):
-        def handle_exit(self, sig: int, frame: object) -> None:
+        def handle_exit(self, sig: int, frame: FrameType | None) -> None:
             try:
                 name = signal.Signals(sig).name
             except ValueError:

@@ -84,10 +84,10 @@ def execute(args: argparse.Namespace) -> int:
         gains = ", ".join(f"{k} = {v:.4g}" for k, v in r.gains.items())
         start = ", ".join(f"{k} = {v:g}" for k, v in r.start_gains.items())
         s = "no gain set qualified" if r.mean_S is None else f"mean S {r.mean_S:.4g} m²"
-        err = "" if r.rms_error_m is None else f", RMS error {r.rms_error_m * 1000:.3f} mm"
+        rms = "" if r.rms_error_m is None else f", RMS error {r.rms_error_m * 1000:.3f} mm"
         was = "diverged" if r.start_mean_S is None else f"{r.start_mean_S:.4g} m²"
         print(
-            f"{c.upper()} on the {r.path_kind}: {gains}; {s}{err}; "
+            f"{c.upper()} on the {r.path_kind}: {gains}; {s}{rms}; "
             f"{r.evaluations} of {r.budget} trials (the paper's {start}: mean S {was})"
         )
         if r.at_bounds:

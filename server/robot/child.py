@@ -224,7 +224,7 @@ class _Robot:
             )  # fmt: skip
             stale = run is not None and run.active and not applies
             backend = self.backend
-        if applies:
+        if applies and run is not None:
             run.abort(reason)  # the loop's stop flag first, then its zeroing: no block after
         if backend is not None and not stale:
             backend.zero_outputs()  # also when no loop exists yet (planning, a handshake)
@@ -238,7 +238,7 @@ class _Robot:
             run = self.run
             applies = run is not None and run.active
             backend = self.backend
-        if applies:
+        if applies and run is not None:
             run.abort(reason)
             if backend is not None:
                 backend.zero_outputs()
@@ -248,6 +248,7 @@ class _Robot:
             if self.run is not None and self.run.active:
                 self.outbox.reply(command.req, False, RuntimeError("a trial is already running"))
                 return
+            assert self.backend is not None  # built before any command is served (robot_main)
             run = _TrialRun(self.backend, self.settings, self.outbox, self.scheduling, command)
             self.run = run
             # An emergency stop that overtook this command on its own channel.
@@ -262,6 +263,7 @@ class _Robot:
 
     def describe(self, command: Describe) -> None:
         backend = self.backend
+        assert backend is not None  # built before any command is served (robot_main)
         process = {"pid": os.getpid(), "priority": self.scheduling.description,
                    "viewer_blocks_dropped": self.outbox.dropped}  # fmt: skip
         answer = {"description": backend.describe(), "config": _config(backend),

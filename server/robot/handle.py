@@ -329,6 +329,7 @@ class RobotProcess:
                 if child is None or not child.alive:
                     raise RobotProcessDied("the robot process is not running")
                 future = self._describing = child.request(Describe)
+        assert future is not None  # a new request, or the one in flight (not asked)
         if asked:
             # Outside the lock: an answer that is already there runs the callback here,
             # at once, and the callback takes the lock (issue 12: inside it, this

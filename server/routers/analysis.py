@@ -15,11 +15,11 @@ from fastapi.responses import Response
 from vgc_core import InvalidParameter
 
 from .. import jobs
-from ..errors import ErrorBody
+from ..errors import ErrorBody, Responses
 from ..models import SensitivityPublic, WorkspacePublic
 
 router = APIRouter(prefix="/api", tags=["analysis"])
-_ERR = {404: {"model": ErrorBody}, 422: {"model": ErrorBody}}
+_ERR: Responses = {404: {"model": ErrorBody}, 422: {"model": ErrorBody}}
 
 
 async def _compare(request: Request, a: str, b: str, kind: str) -> bytes:
@@ -53,7 +53,7 @@ async def sensitivity(
     request: Request,
     config: Annotated[list[float], Query(description="alpha1, beta1, alpha2, beta2 in rad")],
     direction: str = "x",
-) -> dict[str, object]:
+) -> Response:
     """Lambda (Eq. 8) at a configuration for a moving direction (x, y, z or dx,dy,dz)."""
     geometry = request.app.state.manager.geometry
     body = await request.app.state.work.run(jobs.sensitivity, geometry, config, direction)
@@ -66,7 +66,7 @@ async def workspace(
     direction: str = "x",
     points: Annotated[int, Query(ge=2, le=41)] = 9,
     plane: Literal["xz", "yz", "all"] = "xz",
-) -> dict[str, object]:
+) -> Response:
     """|Lambda| over a grid of configurations (the paper's Fig. 3), computed in a worker
     process (200,000 configurations take a second of compiled code)."""
     count = points**4 if plane == "all" else points**2

@@ -15,14 +15,14 @@ from fastapi.responses import Response
 from vgc_core.experiment import summarize
 
 from .. import jobs
-from ..errors import ErrorBody
+from ..errors import ErrorBody, Responses
 from ..experiment_models import ExperimentCreate
 from ..export import experiment_results, to_csv, to_parquet
 from ..models import json_body
 from .trials import _json
 
 router = APIRouter(prefix="/api/experiments", tags=["experiments"])
-_ERRORS = {
+_ERRORS: Responses = {
     401: {"model": ErrorBody, "description": "token missing or wrong"},
     404: {"model": ErrorBody, "description": "no such experiment"},
     409: {"model": ErrorBody, "description": "not allowed in the experiment's state"},
@@ -106,7 +106,9 @@ async def figure(experiment_id: str, request: Request) -> Response:
     return Response(body, media_type="image/png", headers={"Cache-Control": "no-store"})
 
 
-_TABLE = {**_ERRORS, 200: {"content": {"text/csv": {}, "application/vnd.apache.parquet": {}}}}
+_TABLE: Responses = {
+    **_ERRORS, 200: {"content": {"text/csv": {}, "application/vnd.apache.parquet": {}}}
+}  # fmt: skip
 
 
 @router.get("/{experiment_id}/results.csv", response_class=Response, responses=_TABLE)

@@ -46,10 +46,11 @@ def defaults() -> dict[str, object]:
     }
 
 
-@router.post("/waypoints/parse", responses={422: {"model": ErrorBody}},
+@router.post("/waypoints/parse", response_model=dict[str, object],
+             responses={422: {"model": ErrorBody}},
              openapi_extra={"requestBody": {"content": {"text/csv": {"schema": {"type": "string"}}},
                                             "required": True}})  # fmt: skip
-async def parse_waypoints(request: Request) -> dict[str, object]:
+async def parse_waypoints(request: Request) -> Response:
     """A waypoints CSV (header x,y,z or t,x,y,z; metres, seconds) as points for a
     trial; a bad file gets the line and what was wrong."""
     body = await request.body()

@@ -24,14 +24,16 @@ from vgc_core.recording.index import Query as IndexQuery
 from vgc_core.recording.names import open_recording_file
 
 from .. import jobs
-from ..errors import ErrorBody, TrialConflict
+from ..errors import ErrorBody, Responses, TrialConflict
 from ..models import RecordingPatch, RecordingPublic, json_body
 from ..snapshot import Snapshot, snapshot_response
 from .trials import _json
 
 router = APIRouter(prefix="/api/recordings", tags=["recordings"])
-_404 = {404: {"model": ErrorBody, "description": "no such recording, or an unsafe name"},
-        422: {"model": ErrorBody, "description": "not a readable recording"}}  # fmt: skip
+_404: Responses = {
+    404: {"model": ErrorBody, "description": "no such recording, or an unsafe name"},
+    422: {"model": ErrorBody, "description": "not a readable recording"},
+}
 
 
 class RecordingInUse(TrialConflict):
@@ -124,8 +126,10 @@ async def control_trial(name: str, request: Request) -> Response:
     return Response(body, media_type="application/json")
 
 
-_SAMPLES = {**_404, 409: {"model": ErrorBody, "description": "the running trial is writing it"},
-            200: {"content": {"text/csv": {}, "application/vnd.apache.parquet": {}}}}  # fmt: skip
+_SAMPLES: Responses = {
+    **_404, 409: {"model": ErrorBody, "description": "the running trial is writing it"},
+    200: {"content": {"text/csv": {}, "application/vnd.apache.parquet": {}}},
+}  # fmt: skip
 _SAMPLE_TYPES = {"csv": "text/csv", "parquet": "application/vnd.apache.parquet"}
 
 
@@ -149,7 +153,7 @@ def _refuse_if_being_written(request: Request, name: str) -> None:
         raise RecordingInUse(current.id, name)
 
 
-_DOWNLOAD = {
+_DOWNLOAD: Responses = {
     **_404, 409: {"model": ErrorBody, "description": "the running trial is writing it"},
     200: {"content": {"application/octet-stream": {}}, "description": "the MCAP file"},
     206: {"description": "one byte range of the file (Range: bytes=a-b)"},
@@ -167,7 +171,7 @@ def download(name: str, request: Request) -> Response:
     return snapshot_response(Snapshot(file, st.st_size), name, request.headers.get("range"))
 
 
-_DELETE_ERRORS = {**_404, 409: {"model": ErrorBody}, 401: {"model": ErrorBody}}
+_DELETE_ERRORS: Responses = {**_404, 409: {"model": ErrorBody}, 401: {"model": ErrorBody}}
 
 
 @router.delete("/{name}", status_code=204, responses=_DELETE_ERRORS)

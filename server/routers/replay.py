@@ -7,28 +7,31 @@ Replay neither moves the robot nor changes data, so it needs no token.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from fastapi import APIRouter, Request
 
 from vgc_core import VgcError
 from vgc_core.recording import Recording
 
-from ..errors import ErrorBody, SceneUnavailable, TrialConflict
+from ..errors import ErrorBody, Responses, SceneUnavailable, TrialConflict
 from ..models import ReplayChange, ReplayOpen
 from ..replay import Replay
+from ..scene import ArmScene
 
 router = APIRouter(prefix="/api/replay", tags=["replay"])
-_ERR = {404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}}
-_IDLE = {"active": False}
+_ERR: Responses = {404: {"model": ErrorBody}, 409: {"model": ErrorBody}, 422: {"model": ErrorBody}}
+_IDLE: dict[str, object] = {"active": False}
 
 
-def _scene(request: Request):
+def _scene(request: Request) -> ArmScene:
     scene = request.app.state.scene
     if scene is None:
         raise SceneUnavailable("the 3-D scene is off (the server was started with --no-scene)")
     return scene
 
 
-def _open_all(folder, names: list[str]) -> list[Recording]:
+def _open_all(folder: Path, names: list[str]) -> list[Recording]:
     """Open each recording by name (links refused); none is left open on an error."""
     opened: list[Recording] = []
     try:

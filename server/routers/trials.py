@@ -10,11 +10,11 @@ from fastapi import APIRouter, Request
 from fastapi.responses import Response
 
 from .. import jobs
-from ..errors import ErrorBody
+from ..errors import ErrorBody, Responses
 from ..models import EstopPublic, TrialCreate, TrialPublic, json_body
 
 router = APIRouter(prefix="/api", tags=["trials"])
-_ERRORS = {
+_ERRORS: Responses = {
     401: {"model": ErrorBody, "description": "token missing or wrong"},
     409: {"model": ErrorBody, "description": "a trial is already running"},
     422: {"model": ErrorBody, "description": "bad input or unreachable path"},

@@ -9,13 +9,13 @@ from fastapi import APIRouter, Request
 from fastapi.responses import Response, StreamingResponse
 
 from .. import jobs
-from ..errors import ErrorBody
+from ..errors import ErrorBody, Responses
 from ..models import json_body
 from ..tuning import TuneCreate
 from .trials import _json
 
 router = APIRouter(prefix="/api/tune", tags=["tune"])
-_ERRORS = {
+_ERRORS: Responses = {
     401: {"model": ErrorBody, "description": "token missing or wrong"},
     404: {"model": ErrorBody, "description": "no such tune job"},
     409: {"model": ErrorBody, "description": "a trial, an experiment or a tune job is running"},
