@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -12,19 +13,33 @@ import pytest
 from vgc_core.recording import compare_recordings
 
 
-def vgc(*args: str) -> subprocess.CompletedProcess[str]:
+def vgc(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "vgc_cli", *args], capture_output=True,
-                          text=True, timeout=300)  # fmt: skip
+                          text=True, timeout=300, cwd=cwd)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def _recorded_once(tmp_path_factory) -> tuple[Path, dict]:
+    """Two `vgc run`s (PID, VG) in a folder of their own, once for the module."""
+    folder = tmp_path_factory.mktemp("two-trials")
+    out = {}
+    for kind in ("pid", "vg"):
+        run = vgc("run", "--path", "circle", "--controller", kind, "--duration", "2", "--json",
+                  cwd=folder)  # fmt: skip
+        assert run.returncode == 0, run.stderr
+        out[kind] = json.loads(run.stdout)
+    return folder, out
 
 
 @pytest.fixture
-def two_trials(tmp_path):
-    out = {}
-    for kind in ("pid", "vg"):
-        run = vgc("run", "--path", "circle", "--controller", kind, "--duration", "2", "--json")
-        assert run.returncode == 0, run.stderr
-        out[kind] = json.loads(run.stdout)
-    return out
+def two_trials(_recorded_once, tmp_path) -> dict:
+    """The two runs' results, their recordings copied into this test's folder (the
+    current one): a test may tag, cut or list them without touching the others'."""
+    folder, results = _recorded_once
+    shutil.copytree(folder / "recordings", tmp_path / "recordings")
+    for result in results.values():  # printed relative to the folder it ran in
+        assert not Path(result["recording"]).is_absolute(), result["recording"]
+    return {kind: dict(result) for kind, result in results.items()}
 
 
 def test_run_records_by_default_and_says_where(two_trials):

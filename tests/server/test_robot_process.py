@@ -15,7 +15,23 @@ from vgc_core import InvalidParameter, UnreachablePath
 from vgc_core.errors import RecordingWriteError
 from vgc_core.recording import Recording
 
-from .conftest import wait_status, wait_trial_time
+from .conftest import settle, start_server, stop_server, wait_status, wait_trial_time
+
+
+@pytest.fixture
+def server(module_server):
+    """One server for the module's tests that kill or terminate only the robot process
+    (it respawns); each leaves the server idle."""
+    yield module_server
+    settle(module_server)
+
+
+@pytest.fixture
+def own_server(tmp_path):
+    """A server of its own, for the test that kills the server itself."""
+    s = start_server(tmp_path)
+    yield s
+    stop_server(s)
 
 
 def _wait_gone(pid: int, timeout: float) -> bool:
@@ -53,12 +69,13 @@ def test_the_loop_runs_in_its_own_process_with_a_priority(server):
     assert proc["priority"] in ("SCHED_FIFO 10", "nice -10", "normal")
     if os.geteuid() == 0:  # root may ask for real-time scheduling, and gets it
         assert proc["priority"] == "SCHED_FIFO 10"
-    assert proc["restarts"] == 0 and proc["viewer_blocks_dropped"] == 0
+    assert proc["viewer_blocks_dropped"] == 0
 
 
 def test_a_crashed_robot_process_aborts_the_trial_keeps_the_file_and_restarts(server):
     with server.client() as c:
-        first = c.get("/api/robot").json()["robot_process"]["pid"]
+        before = c.get("/api/robot").json()["robot_process"]
+        first = before["pid"]
         trial = c.post("/api/trials", json={"path": {"kind": "circle"}, "duration_s": 20}).json()
         wait_trial_time(c, trial["id"], 1.0)
         os.kill(first, signal.SIGKILL)
@@ -70,7 +87,7 @@ def test_a_crashed_robot_process_aborts_the_trial_keeps_the_file_and_restarts(se
         again = c.post("/api/trials", json={"path": {"kind": "step"}, "duration_s": 0.5}).json()
         assert wait_status(c, again["id"])["status"] == "completed"
         robot = c.get("/api/robot").json()["robot_process"]
-        assert robot["pid"] != first and robot["restarts"] == 1
+        assert robot["pid"] != first and robot["restarts"] == before["restarts"] + 1
     # Killed mid-write, the recording still opens, says it was cut short, and keeps
     # the samples written before the crash (about a second of them).
     rec = Recording.open(server.recordings / trial["recording"])
@@ -90,7 +107,8 @@ def test_a_terminated_robot_process_finishes_the_recording(server):
     assert rec.status == "aborted" and len(rec.state()) == done["result"]["steps"] > 300
 
 
-def test_when_the_server_dies_the_robot_process_stops_and_closes_the_recording(server):
+def test_when_the_server_dies_the_robot_process_stops_and_closes_the_recording(own_server):
+    server = own_server
     with server.client() as c:
         pid = c.get("/api/robot").json()["robot_process"]["pid"]
         trial = c.post("/api/trials", json={"path": {"kind": "spiral"}, "duration_s": 30}).json()
@@ -136,8 +154,6 @@ def test_many_readers_of_the_robot_state_share_one_request(tmp_path):
 
 
 def test_serve_runs_a_chosen_simulated_plant(tmp_path):
-    from .conftest import start_server, stop_server
-
     s = start_server(tmp_path, "--plant", "two_mass", "--plant-option", "friction_n=2",
                      "--arm-damping-scale", "0.5")  # fmt: skip
     try:

@@ -6,12 +6,22 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from tests.browser import CHROMIUM, CHROMIUM_ARGS
-from tests.server.conftest import wait_status
+from tests.server.conftest import settle, wait_status
 from tests.waiting import wait_until
 
 ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def server(module_server):
+    """The module's tests share one server; each leaves it idle."""
+    yield module_server
+    settle(module_server)
+
+
 ARTIFACTS = ROOT / "test-artifacts"
 
 

@@ -10,7 +10,18 @@ import pytest
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from tests.server.conftest import wait_status
+from tests.server.conftest import settle, wait_status
+from tests.waiting import wait_until
+
+
+@pytest.fixture
+def server(module_server):
+    """The module's tests share one server; each leaves it idle with no viewer left."""
+    yield module_server
+    settle(module_server)
+    with module_server.client() as c:
+        wait_until(lambda: c.get("/api/health").json()["telemetry_viewers"] == 0, 30,
+                   "the test's viewers to be gone")  # fmt: skip
 
 
 def test_viewers_get_status_and_samples_at_their_rate(server):
