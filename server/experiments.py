@@ -188,6 +188,7 @@ class ExperimentQueue:
                 "paused: the current trial finishes, then nothing runs until it is resumed"
                 if state.current is not None else "paused"
             )  # fmt: skip
+            self._release(state)
             self._save(state)
             self._cv.notify_all()
         return state
@@ -226,6 +227,7 @@ class ExperimentQueue:
                     rec.reason = "the experiment was cancelled"
             state.status = "cancelled"
             state.message = "cancelled" + (": its current trial is stopped" if current else "")
+            self._release(state)
             self._save(state)
             self._cv.notify_all()
         if current is not None and current.trial_id is not None:
@@ -314,6 +316,14 @@ class ExperimentQueue:
                     "resume runs it again, then the rest"
                 )
             self._save(state)
+
+    def _release(self, state: ExperimentState) -> None:
+        """A paused or cancelled experiment no longer owns the robot: trials by hand may
+        start as soon as its current trial ends (they get 409 trial_running until then),
+        not only once the runner thread has woken up after it."""
+        reserved = self.manager.reserved_by
+        if reserved is not None and reserved[0] == state.id:
+            self.manager.reserved_by = None
 
     def _stopping(self, state: ExperimentState) -> bool:
         return self._closed or state.status not in ("queued", "running")

@@ -84,10 +84,13 @@ def server(tmp_path) -> Iterator[Server]:
     stop_server(s)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def module_server(tmp_path_factory) -> Iterator[Server]:
-    """One `vgc serve` shared by a module's tests (a server costs 3-5 s to start on
-    this machine). A module opts in by overriding ``server``::
+    """One `vgc serve` shared by the tests of every module that opts in (a server costs
+    3-5 s to start on this machine; ten modules share this one). Each test must leave
+    it as it found it: idle, no viewer, no experiment running, and assert nothing about
+    what other tests left (counts of trials or recordings). A module opts in by
+    overriding ``server``::
 
         @pytest.fixture
         def server(module_server):
@@ -95,6 +98,15 @@ def module_server(tmp_path_factory) -> Iterator[Server]:
             settle(module_server)
     """
     s = start_server(tmp_path_factory.mktemp("shared"))
+    yield s
+    stop_server(s)
+
+
+@pytest.fixture(scope="module")
+def fresh_module_server(tmp_path_factory) -> Iterator[Server]:
+    """A `vgc serve` of the module's own, for tests that look at a server no trial has
+    run on yet (the scene at rest)."""
+    s = start_server(tmp_path_factory.mktemp("fresh"))
     yield s
     stop_server(s)
 

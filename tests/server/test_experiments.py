@@ -131,6 +131,13 @@ def test_pause_holds_after_the_current_trial_resume_finishes_and_cancel_skips(se
         wait_experiment(c, eid, ("running",))
         paused = c.post(f"/api/experiments/{eid}/pause").json()
         assert paused["status"] == "paused"
+        # Paused, it no longer owns the robot: a trial by hand meets only the one running.
+        early = c.post("/api/trials", json={"path": {"kind": "step"}, "duration_s": 0.2})
+        assert early.status_code in (201, 409), early.text
+        if early.status_code == 409:
+            assert early.json()["error"] == "trial_running", early.json()
+        else:  # the experiment's trial had just ended
+            wait_status(c, early.json()["id"])
         wait_until(lambda: c.get("/api/robot").json()["trial_id"] is None, 30, "trial done")
         held = c.get(f"/api/experiments/{eid}").json()
         assert held["status"] == "paused" and held["done"] < 6

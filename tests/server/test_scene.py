@@ -16,10 +16,11 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture
-def server(module_server):
-    """The module's tests share one server; each leaves it idle."""
-    yield module_server
-    settle(module_server)
+def server(fresh_module_server):
+    """The module's tests share a server no other module ran a trial on (the first test
+    sees the scene at rest); each leaves it idle."""
+    yield fresh_module_server
+    settle(fresh_module_server)
 
 
 ARTIFACTS = ROOT / "test-artifacts"

@@ -260,6 +260,13 @@ def test_a_paper_gain_comparison_names_its_caveats_and_runs_its_control_trial(br
     """Issue 13: the paper's VG gains are much stiffer than its PID's on this model; the
     compare view says so and one click runs the PID at VG's mean gains, then compares."""
     page = browser_page
+    trials = api(lab).get("/api/trials").json()
+    done_pid = [t for t in trials if t["spec"]["controller"] == "pid"
+                and t["spec"]["path"] == "circle" and t["status"] == "completed"]  # fmt: skip
+    pid = done_pid[0] if done_pid else None
+    if pid is None:  # run on its own (-k): no earlier test ran a PID circle here
+        body = {"path": {"kind": "circle"}, "controller": "pid", "duration_s": 3}
+        pid = wait_status(api(lab), api(lab).post("/api/trials", json=body).json()["id"])
     page.click("#tab-run")
     fill_trial(page, "circle", "vg", 3)
     page.select_option("#f-vg-rule", "paper")
@@ -271,7 +278,6 @@ def test_a_paper_gain_comparison_names_its_caveats_and_runs_its_control_trial(br
         time.sleep(0.1)
     vg = wait_status(api(lab), trials[-1]["id"])
     wait_text(page, "#trial-state", "completed", 30)
-    pid = next(t for t in trials if t["spec"]["controller"] == "pid")
     assert vg["result"]["controller"]["gains_from"]["rule"] == "paper"
     page.click("#tab-compare")
     page.select_option("#cmp-a", pid["recording"])
