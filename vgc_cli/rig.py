@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import signal
 import sys
 
@@ -41,6 +43,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=execute, arm_damping_per="platform")
 
 
+RIG_NICE = -5
+"""The virtual board's priority when the OS allows: above ordinary work, below the host's
+control loop (SCHED_FIFO or nice -10, server/realtime.py)."""
+
+
+def _above_ordinary_work() -> None:
+    """A real board has a processor of its own; the virtual one shares the host's. When a
+    busy machine descheduled it, its arm ran for tens of ms on stale voltages, and a
+    tracking test failed for the load, not the code. Permitted for root or with
+    CAP_SYS_NICE; otherwise the rig runs as an ordinary process."""
+    with contextlib.suppress(OSError):
+        os.setpriority(os.PRIO_PROCESS, 0, RIG_NICE)
+
+
 def execute(args: argparse.Namespace) -> int:
     from vgc_core import InvalidParameter
     from vgc_core.backends.rig import VOLTAGE_LIMIT_MAX_V, RigFaults, VirtualRig, parse_fault
@@ -71,6 +87,7 @@ def execute(args: argparse.Namespace) -> int:
     except OSError as err:
         return fail(f"--log-commands {args.log_commands}: cannot write it: {err.strerror}")
     rig.warm_up()  # before the address: a host may send Hello the moment it reads it
+    _above_ordinary_work()
     address = rig.open_tcp(args.port) if args.tcp else rig.open_pty()
     print(address, flush=True)  # the first stdout line: what --serial-port takes
     sys.stderr.write(rig.describe() + "\n")

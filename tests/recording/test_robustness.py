@@ -219,7 +219,10 @@ def test_write_error_during_a_trial_stops_it_and_keeps_what_was_written(tmp_path
 
 
 def test_names_never_collide_and_never_escape(tmp_path):
-    paths = {create_recording_file(tmp_path, "circle", "vg")[0] for _ in range(5)}
+    created = [create_recording_file(tmp_path, "circle", "vg") for _ in range(5)]
+    for _, handle in created:
+        handle.close()
+    paths = {path for path, _ in created}
     assert len(paths) == 5 and all(p.parent == tmp_path for p in paths)
     name = sorted(paths)[0].name
     assert resolve_recording(tmp_path, name) == (tmp_path / name).resolve()

@@ -48,6 +48,10 @@ def rig_process(*args: str) -> Iterator[tuple[str, subprocess.Popen]]:
             proc.wait(10)
         except subprocess.TimeoutExpired:
             proc.kill()
+            proc.wait(10)
+        for stream in (proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()
 
 
 def read_command_log(path: Path) -> list[dict]:

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import serial
 
-from tests.serial.conftest import read_command_log
+from tests.serial.conftest import read_command_log, rig_process
 from vgc_core import rod_lengths
 from vgc_core import serial_protocol as sp
 from vgc_core.backends.rig import RigFaults, VirtualRig, parse_fault
@@ -282,3 +282,15 @@ def test_rig_options_are_refused_in_words(option, value, message):
                           capture_output=True, text=True, timeout=60)  # fmt: skip
     assert proc.returncode == 2 and message in proc.stderr, proc.stderr
     assert proc.stdout == ""  # no address: nothing to connect to
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="raising a priority needs root or CAP_SYS_NICE")
+def test_vgc_rig_runs_above_ordinary_work():
+    """The virtual board must not be starved by the host's load (a real one has its own
+    processor): nice -5 when permitted, below the control loop's priority."""
+    from vgc_cli.rig import RIG_NICE
+
+    with rig_process() as (_address, proc):
+        with open(f"/proc/{proc.pid}/stat") as f:
+            nice = int(f.read().rsplit(")", 1)[1].split()[16])
+    assert nice == RIG_NICE == -5
