@@ -22,6 +22,10 @@ plant shows the paper's phenomenon when both hold on a path: (i) rho >
 ``CORRELATION_HOLDS`` and (ii) tuned VG has the lower mean S (``plant_verdicts``).
 
 Contract: ``run(quick, figures_dir, *, seed) -> Section`` (``vgc_study.contract``).
+``run`` is ``measure`` (every trial and tuning, into a frozen ``ActuatorsResults``)
+followed by ``draw_figures`` and ``render_section`` (text, claims, conclusions and data
+from those numbers only, one function per subsection), so that wording can change and
+be tested without the minutes of simulation.
 """
 
 from __future__ import annotations
@@ -54,6 +58,7 @@ from vgc_core.tuning import SPAN_DECADES
 from .contract import (
     Claim,
     Section,
+    Verdict,
     claim,
     md_table,
     num,
@@ -264,24 +269,74 @@ def _tuned_case(v: Variant, scale: float, path_kind: str, cfg: Settings, seed: i
             "paper_qualifies": _paper_gains_qualify(sim, servo, plan)}  # fmt: skip
 
 
+@dataclass(frozen=True)
+class ActuatorsResults:
+    """Every number experiment 4 reports, measured by ``measure`` and only read by the
+    rendering functions, so that the text can change without re-running the trials
+    and the tuning."""
+
+    settings: Settings
+    """Trial lengths (s), tuning budget (trials per controller), population, extra variants."""
+    quick: bool
+    """True for the quick pipeline check, which skips the re-tuning at the wide range."""
+    seed: int
+    """Seed of the tuner (the plants' own noise keeps its default seed)."""
+    rows: list[dict[str, object]]
+    """(a) per path, arm damping and plant: path, damping_scale (-), plant, kp (V/m),
+    status, rho (-), rms_mm (RMS tracking error, mm), ratio (-), mean_S (m²)."""
+    series: dict[tuple[str, str, float], dict[str, object]]
+    """(a) per (path, variant name, damping scale): ``_trial``'s dict: t (s), S (m²) and
+    lam (|Λ|, -) every 10 ms, rms (m), rho, ratio (-), mean_S (m²), lam_range (-)."""
+    cases: list[tuple[str, float]]
+    """(b) the (variant name, damping scale) pairs tuned: ``FIXED_CASES``, then the
+    first-half variants with the strongest rho (``strongest_cases``)."""
+    tuned: list[dict[str, object]]
+    """(b) per case and path: ``_tuned_case``'s dict (best TuneResults, reduction in %,
+    rho_tuned_pid, qualified, paper_qualifies) with plant (label), name, scale, path,
+    and rho and lam_range of (a)."""
+    wide: dict[int, dict[str, object]]
+    """(b) per index into ``tuned`` of a case where both conditions hold: ``_tuned_case``
+    again at ±``WIDE_SPAN_DECADES`` (full run only; empty if quick)."""
+
+
 def run(quick: bool, figures_dir: pathlib.Path, *, seed: int = 0) -> Section:
     """Run the experiment; figures go to ``figures_dir``. ``quick`` shortens trials and
     tuning; ``seed`` seeds the tuner (the plants' own noise keeps its default seed)."""
-    figures_dir = pathlib.Path(figures_dir)
+    results = measure(quick, seed=seed)
+    return render_section(results, draw_figures(results, pathlib.Path(figures_dir)))
+
+
+def measure(quick: bool, *, seed: int = 0) -> ActuatorsResults:
+    """Run every fixed-gain trial and tuning of the experiment and keep the numbers.
+    Nothing here writes text or files, so the rendering can be read and tested on its
+    own. One set of plants serves every step, in a fixed order, as a plant's own noise
+    carries on from one trial to the next."""
     cfg = settings(quick)
+    variants = {v.name: v for v in _variants()}
+    rows, series = _measure_fixed_gains(cfg, variants)
+    cases = list(FIXED_CASES) + strongest_cases(rows, cfg.extra_variants)
+    tuned = _measure_tuned(cfg, variants, cases=cases, rows=rows, series=series, seed=seed)
+    wide = {} if quick else _measure_wide(cfg, variants, tuned, seed=seed)
+    return ActuatorsResults(settings=cfg, quick=quick, seed=seed, rows=rows, series=series,
+                            cases=cases, tuned=tuned, wide=wide)  # fmt: skip
+
+
+def _measure_fixed_gains(
+    cfg: Settings, variants: dict[str, Variant]
+) -> tuple[list[dict[str, object]], dict[tuple[str, str, float], dict[str, object]]]:
+    """(a): one fixed-gain PID trial per path, arm damping and plant (a tenth of Table
+    2's gains; Table 2's own on the direct drive for reference), so that S can be set
+    against |Λ| with nothing tuned. Returns the table's rows and the trials' signals."""
     rows: list[dict[str, object]] = []
     series: dict[tuple[str, str, float], dict[str, object]] = {}
-    dampings = (1.0, 0.01)
-    variants = {v.name: v for v in _variants()}
     for path_kind in PATHS:
-        path = default_path(path_kind)
         duration = DEFAULT_DURATION_S.get(path_kind, 10.0)
         if cfg.first_half_s is not None:
             duration = min(duration, cfg.first_half_s)
-        plan = plan_trial(Simulator().geometry, path, 1000.0, duration)
+        plan = plan_trial(Simulator().geometry, default_path(path_kind), 1000.0, duration)
         table2 = paper_gains(path_kind, "pid")
         tenth = PIDGains(kp=table2.kp / 10, ki=table2.ki / 10, kd=table2.kd / 10)
-        for scale in dampings:
+        for scale in (1.0, 0.01):
             dyn = ArmDynamics(damping_scale=scale)
             runs = [(v, tenth) for v in variants.values()]
             runs.insert(0, (Variant("direct, Table 2 gains", DirectDrive()), table2))
@@ -293,7 +348,16 @@ def run(quick: bool, figures_dir: pathlib.Path, *, seed: int = 0) -> Section:
                              "kp": gains.kp, "status": r["status"], "rho": r["rho"],
                              "rms_mm": 1000 * r["rms"],
                              "ratio": r["ratio"], "mean_S": r["mean_S"]})  # fmt: skip
-    cases = list(FIXED_CASES) + strongest_cases(rows, cfg.extra_variants)
+    return rows, series
+
+
+def _measure_tuned(
+    cfg: Settings, variants: dict[str, Variant], *, cases: list[tuple[str, float]],
+    rows: list[dict[str, object]], series: dict[tuple[str, str, float], dict[str, object]],
+    seed: int,
+) -> list[dict[str, object]]:  # fmt: skip
+    """(b): PID and VG tuned fairly on each case and path, each result carrying the rho
+    and |Λ| span of its (a) trial, so that the verdict can set the two side by side."""
     rho_of = {(r["plant"], r["damping_scale"], r["path"]): r["rho"] for r in rows}
     tuned: list[dict[str, object]] = []
     for name, scale in cases:
@@ -303,78 +367,156 @@ def run(quick: bool, figures_dir: pathlib.Path, *, seed: int = 0) -> Section:
                      rho=float(rho_of[(name, scale, path_kind)]),
                      lam_range=series[(path_kind, name, scale)].get("lam_range"))  # fmt: skip
             tuned.append(t)
-    figures = _figures(series, figures_dir)
-    conclusions = plant_verdicts(tuned)
-    wide_md = ""
-    both = [t for t in tuned if _holds(t)]
-    if quick and both:
-        wide_md = (
+    return tuned
+
+
+def _measure_wide(
+    cfg: Settings, variants: dict[str, Variant], tuned: list[dict[str, object]], *, seed: int
+) -> dict[int, dict[str, object]]:
+    """(b), full run only: every case where both conditions hold tuned again with
+    ``WIDE_SPAN_DECADES`` (as experiment 3(e)), since the one win might come from the
+    range's edge. Keyed by the case's index in ``tuned``."""
+    return {i: _tuned_case(variants[str(t["name"])], float(t["scale"]), str(t["path"]), cfg,
+                           seed, WIDE_SPAN_DECADES)
+            for i, t in enumerate(tuned) if _holds(t)}  # fmt: skip
+
+
+def draw_figures(r: ActuatorsResults, figures_dir: pathlib.Path) -> list[str]:
+    """Write S(k) and |Λ|(k) per path, then the per-plant verdict, as PNGs under
+    ``figures_dir``; returns the file names in order, as ``Section["figures"]`` lists them."""
+    return [*_figures(r.series, figures_dir), _verdict_figure(r.tuned, figures_dir)]
+
+
+def render_section(r: ActuatorsResults, figures: list[str]) -> Section:
+    """The section the report prints, from measured numbers only (``figures``: the PNG
+    names ``draw_figures`` wrote), so that a change of wording needs no re-run."""
+    return Section(
+        title="Does tip oscillation grow with |Lambda|, and does tuned VG win? Per plant",
+        markdown=_markdown(r),
+        claims=_claims(r),
+        figures=figures,
+        conclusions=_conclusions(r),
+        verdicts=_verdicts(r),
+        findings=_findings(r),
+        data=_data(r),
+    )
+
+
+def _both(r: ActuatorsResults) -> list[tuple[int, dict[str, object]]]:
+    """The tuned cases (with their index in ``r.tuned``) where both conditions hold at
+    the usual range: the ones the full run re-tunes wider."""
+    return [(i, t) for i, t in enumerate(r.tuned) if _holds(t)]
+
+
+def _wide_reduction(r: ActuatorsResults, i: int) -> object:
+    """VG's mean-S reduction (%, or None) of case ``i`` re-tuned at the wide range;
+    None where it was not re-tuned."""
+    return r.wide[i]["reduction"] if i in r.wide else None
+
+
+def _holding(r: ActuatorsResults) -> list[dict[str, object]]:
+    """The cases where both conditions hold, judged on the wide range's reduction where
+    the case was re-tuned there (a win that does not survive it does not count)."""
+    out = []
+    for i, t in _both(r):
+        reduction = r.wide[i]["reduction"] if i in r.wide else t["reduction"]
+        if reduction is not None and float(reduction) > 0:
+            out.append(t)
+    return out
+
+
+def _markdown(r: ActuatorsResults) -> str:
+    """The section's text: (a) the fixed-gain table, (b) the tuned table, and the
+    re-tuning at the wide range where both conditions held."""
+    return _fixed_gains_md(r) + _tuned_md(r) + _wide_md(r)
+
+
+def _wide_md(r: ActuatorsResults) -> str:
+    """Where both conditions hold: the same case re-tuned at ±``WIDE_SPAN_DECADES``
+    (a note in the quick run, which skips it), since a win might sit at the range's edge."""
+    both = _both(r)
+    if not both:
+        return ""
+    if r.quick:
+        return (
             "\n\nThe full run re-tunes every plant and path where both conditions "
             f"hold with ±{WIDE_SPAN_DECADES:g} decades; skipped in the quick run.\n"
         )
-    elif both:  # does the one win survive a wider search range (experiment 3(e))?
-        wrows = []
-        for t in both:
-            w = _tuned_case(variants[t["name"]], t["scale"], t["path"], cfg, seed,
-                            WIDE_SPAN_DECADES)  # fmt: skip
-            t["wide_reduction"] = w["reduction"]
-            still = w["reduction"] is not None and w["reduction"] > 0
-            wrows.append(
-                [
-                    t["plant"],
-                    t["path"],
-                    red(t["reduction"]),
-                    red(w["reduction"]),
-                    gains_cell(w["best"]["pid"], 3),
-                    gains_cell(w["best"]["vg"], 3),
-                ]
-            )
-            conclusions.append(
-                f"Re-tuned with ±{WIDE_SPAN_DECADES:g} decades (same budget for both), "
-                f"{t['plant']} on the {t['path']}: VG vs PID {red(w['reduction'])} (±"
-                f"{SPAN_DECADES:g}: {red(t['reduction'])}); condition (ii) "
-                + ("still holds." if still else "no longer holds.")
-            )
-        wide_md = ("\n\nWhere both conditions hold, PID and VG re-tuned with the paper's "
-                   f"gains × 10^±{WIDE_SPAN_DECADES:g} (same budget, seed and bound):\n\n"
-                   + md_table(["plant", "path", f"VG vs PID, ±{SPAN_DECADES:g}",
-                               f"VG vs PID, ±{WIDE_SPAN_DECADES:g}", "PID gains", "VG gains"],
-                              wrows))  # fmt: skip
-    conclusions += _range_notes(tuned, rows)
-    figures.append(_verdict_figure(tuned, figures_dir))
-    holds = [t for t in both if t.get("wide_reduction", t["reduction"]) is not None
-             and float(t.get("wide_reduction", t["reduction"])) > 0]  # fmt: skip
+    rows = []
+    for i, t in both:
+        w = r.wide[i]
+        best = w["best"]
+        rows.append([t["plant"], t["path"], red(t["reduction"]), red(w["reduction"]),
+                     gains_cell(best["pid"], 3), gains_cell(best["vg"], 3)])  # fmt: skip
+    return ("\n\nWhere both conditions hold, PID and VG re-tuned with the paper's "
+            f"gains × 10^±{WIDE_SPAN_DECADES:g} (same budget, seed and bound):\n\n"
+            + md_table(["plant", "path", f"VG vs PID, ±{SPAN_DECADES:g}",
+                        f"VG vs PID, ±{WIDE_SPAN_DECADES:g}", "PID gains", "VG gains"],
+                       rows))  # fmt: skip
+
+
+def _conclusions(r: ActuatorsResults) -> list[str]:
+    """The section's conclusions: one verdict per plant and the overall one, whether a
+    win survives the wide range, and notes on the search range where the paper's own
+    gains do not qualify."""
+    return plant_verdicts(r.tuned) + _wide_conclusions(r) + _range_notes(r.tuned, r.rows)
+
+
+def _wide_conclusions(r: ActuatorsResults) -> list[str]:
+    """Per re-tuned case (full run only): does condition (ii) still hold at the wide range?"""
+    out = []
+    for i, w in r.wide.items():
+        t = r.tuned[i]
+        still = w["reduction"] is not None and w["reduction"] > 0
+        out.append(
+            f"Re-tuned with ±{WIDE_SPAN_DECADES:g} decades (same budget for both), "
+            f"{t['plant']} on the {t['path']}: VG vs PID {red(w['reduction'])} (±"
+            f"{SPAN_DECADES:g}: {red(t['reduction'])}); condition (ii) "
+            + ("still holds." if still else "no longer holds.")
+        )
+    return out
+
+
+def _verdicts(r: ActuatorsResults) -> list[Verdict]:
+    """Experiment 4's row of the opening table: in how many plant and path cases both
+    conditions held."""
+    holds = _holding(r)
     where = "; ".join(f"{t['plant']} on the {t['path']}" for t in holds) or "none"
-    verdicts = [verdict(
+    return [verdict(
         "oscillation grows with |Λ| under fixed gains and a tuned VG beats a tuned PID, "
         "across drive models and arm damping (Sec. 3.3, 4.2)",
         "yes (one plant, the real robot)",
-        f"both held in {len(holds)} of {len(tuned)} plant and path cases",
-        share_verdict(len(holds), len(tuned)),
-        f"where both held: {where}" + ("" if quick else
+        f"both held in {len(holds)} of {len(r.tuned)} plant and path cases",
+        share_verdict(len(holds), len(r.tuned)),
+        f"where both held: {where}" + ("" if r.quick else
                                        f" (the win re-checked at ±{WIDE_SPAN_DECADES:g} decades)"),
     )]  # fmt: skip
-    findings = [
-        f"Across {len(tuned)} drive models, arm dampings and paths, the premise (ρ > "
+
+
+def _findings(r: ActuatorsResults) -> list[str]:
+    """Experiment 4's sentence for the report's opening paragraph."""
+    holds = _holding(r)
+    where = "; ".join(f"{t['plant']} on the {t['path']}" for t in holds) or "none"
+    return [
+        f"Across {len(r.tuned)} drive models, arm dampings and paths, the premise (ρ > "
         f"{CORRELATION_HOLDS:g}) and a tuned VG win held together in {len(holds)}"
         + (f" ({where})." if holds else ".")
     ]
-    return Section(
-        title="Does tip oscillation grow with |Lambda|, and does tuned VG win? Per plant",
-        markdown=_markdown(rows, quick, cfg) + _tuned_markdown(tuned, cfg, seed) + wide_md,
-        claims=_claims(tuned, cfg, seed),
-        figures=figures,
-        conclusions=conclusions,
-        verdicts=verdicts,
-        findings=findings,
-        data={"first_half": rows, "cases": [list(c) for c in cases],
-              "tuned": [{k: t.get(k) for k in ("plant", "path", "rho", "reduction",
-                                                "rho_tuned_pid", "wide_reduction")}
-                        for t in tuned]},
-    )  # fmt: skip
 
 
-def _markdown(rows: list[dict[str, object]], quick: bool, cfg: Settings) -> str:
+def _data(r: ActuatorsResults) -> dict[str, object]:
+    """``Section["data"]``: the numbers behind the text, for tests and reuse (keys as
+    before the results were a dataclass)."""
+    keys = ("plant", "path", "rho", "reduction", "rho_tuned_pid")
+    return {"first_half": r.rows, "cases": [list(c) for c in r.cases],
+            "tuned": [{**{k: t.get(k) for k in keys}, "wide_reduction": _wide_reduction(r, i)}
+                      for i, t in enumerate(r.tuned)]}  # fmt: skip
+
+
+def _fixed_gains_md(r: ActuatorsResults) -> str:
+    """(a): how the fixed-gain trials were run, one row per path, damping and plant,
+    and why a correlation along one path is not a cause."""
+    cfg = r.settings
     lines = [
         "### (a) Fixed gains: does S follow |Lambda|?",
         "",
@@ -384,17 +526,17 @@ def _markdown(rows: list[dict[str, object]], quick: bool, cfg: Settings) -> str:
         "|Lambda| over mean S in the bottom third. Gains: a tenth of Table 2's PID for "
         "every plant (Table 2's own gains make the two-mass loop unstable), plus Table 2 "
         "on the direct drive."
-        + (f" Quick run: trials cut to {cfg.first_half_s:g} s." if quick else ""),
+        + (f" Quick run: trials cut to {cfg.first_half_s:g} s." if r.quick else ""),
         "",
         "| path | arm damping | plant | kp V/m | status | RMS error (mm) | rho | ratio | "
         "mean S (m^2) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in rows:
+    for row in r.rows:
         lines.append(
-            f"| {r['path']} | x{r['damping_scale']:g} | {r['plant']} | {r['kp']:g} | "
-            f"{r['status']} | {r['rms_mm']:.3g} | {r['rho']:.2f} | {r['ratio']:.2f} | "
-            f"{r['mean_S']:.3g} |"
+            f"| {row['path']} | x{row['damping_scale']:g} | {row['plant']} | {row['kp']:g} | "
+            f"{row['status']} | {row['rms_mm']:.3g} | {row['rho']:.2f} | {row['ratio']:.2f} | "
+            f"{row['mean_S']:.3g} |"
         )
     lines += [
         "",
@@ -409,7 +551,10 @@ def _markdown(rows: list[dict[str, object]], quick: bool, cfg: Settings) -> str:
     return "\n".join(lines)
 
 
-def _tuned_markdown(tuned: list[dict[str, object]], cfg: Settings, seed: int) -> str:
+def _tuned_md(r: ActuatorsResults) -> str:
+    """(b): how the tuning was made fair, and per case and path the best gains, mean S
+    and reduction beside rho, so the reader can check both conditions."""
+    cfg, seed = r.settings, r.seed
     lines = [
         "### (b) Each controller tuned on each plant, equal budget",
         "",
@@ -426,31 +571,33 @@ def _tuned_markdown(tuned: list[dict[str, object]], cfg: Settings, seed: int) ->
         "paper's gains) is stable within the error bound on that plant.",
         "",
     ]
-    rows = []
-    for t in tuned:
-        b = t["best"]
-        cells = []
-        for c in ("pid", "vg"):
-            r = b[c]
-            g = gains_cell(r, 3)
-            cells.append("no qualifying run" if r.mean_S is None else g)
-            cells.append(sci(r.mean_S))
-        pq = t["paper_qualifies"]
-        rows.append(
-            [
-                t["plant"],
-                t["path"],
-                f"{t['rho']:.2f}",
-                num(t["rho_tuned_pid"], 2),
-                *cells,
-                red(t["reduction"]),
-                f"PID {'yes' if pq['pid'] else 'no'}, VG {'yes' if pq['vg'] else 'no'}",
-            ]
-        )
+    rows = [_tuned_row(t) for t in r.tuned]
     lines.append(md_table(["plant", "path", "rho (a)", "rho, tuned PID", "PID gains",
                            "mean S PID (m²)", "VG gains", "mean S VG (m²)", "VG vs PID",
                            "paper gains qualify"], rows))  # fmt: skip
     return "\n".join(lines)
+
+
+def _tuned_row(t: dict[str, object]) -> list[str]:
+    """One row of (b)'s table: the case, both rhos, each controller's gains and mean S,
+    the reduction, and whether the paper's gains qualify on that plant."""
+    b = t["best"]
+    cells = []
+    for c in ("pid", "vg"):
+        r = b[c]
+        g = gains_cell(r, 3)
+        cells.append("no qualifying run" if r.mean_S is None else g)
+        cells.append(sci(r.mean_S))
+    pq = t["paper_qualifies"]
+    return [
+        t["plant"],
+        t["path"],
+        f"{t['rho']:.2f}",
+        num(t["rho_tuned_pid"], 2),
+        *cells,
+        red(t["reduction"]),
+        f"PID {'yes' if pq['pid'] else 'no'}, VG {'yes' if pq['vg'] else 'no'}",
+    ]
 
 
 def _range_notes(tuned: list[dict[str, object]], rows: list[dict[str, object]]) -> list[str]:
@@ -484,9 +631,10 @@ def _range_notes(tuned: list[dict[str, object]], rows: list[dict[str, object]]) 
     return notes
 
 
-def _claims(tuned: list[dict[str, object]], cfg: Settings, seed: int) -> list[Claim]:
+def _claims(r: ActuatorsResults) -> list[Claim]:
+    """The claims table's rows: per plant and path, whether both conditions held."""
     out = []
-    for t in tuned:
+    for t in r.tuned:
         rho, reduction = float(t["rho"]), t["reduction"]
         i = bool(np.isfinite(rho) and rho > CORRELATION_HOLDS)
         ii = reduction is not None and float(reduction) > 0
@@ -498,7 +646,8 @@ def _claims(tuned: list[dict[str, object]], cfg: Settings, seed: int) -> list[Cl
                 f"ρ = {rho:.2f}; VG vs PID {red(reduction)}",
                 f"(i) ρ > {CORRELATION_HOLDS:g}: {'yes' if i else 'no'}; (ii) VG lower S: "
                 f"{'yes' if ii else 'no'}",
-                f"ρ under a tenth of Table 2's PID; tuning {cfg.budget} trials each, seed {seed}",
+                f"ρ under a tenth of Table 2's PID; tuning {r.settings.budget} trials each, "
+                f"seed {r.seed}",
             )
         )
     return out
