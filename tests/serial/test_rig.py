@@ -290,7 +290,6 @@ def test_vgc_rig_runs_above_ordinary_work():
     processor): nice -5 when permitted, below the control loop's priority."""
     from vgc_cli.rig import RIG_NICE
 
-    with rig_process() as (_address, proc):
-        with open(f"/proc/{proc.pid}/stat") as f:
-            nice = int(f.read().rsplit(")", 1)[1].split()[16])
+    with rig_process() as (_address, proc), open(f"/proc/{proc.pid}/stat") as f:
+        nice = int(f.read().rsplit(")", 1)[1].split()[16])
     assert nice == RIG_NICE == -5

@@ -10,7 +10,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import httpx
@@ -33,6 +33,7 @@ class Server:
     proc: subprocess.Popen
     log_path: Path
     token: str | None = None
+    _shared: httpx.Client | None = field(default=None, repr=False)
 
     def log_tail(self, lines: int = 60) -> str:
         """The server's last output lines (its tracebacks), for failure messages."""
@@ -41,6 +42,14 @@ class Server:
     def client(self, token: str | None = None) -> httpx.Client:
         headers = {"Authorization": f"Bearer {token}"} if token else {}
         return httpx.Client(base_url=self.url, headers=headers, timeout=30)
+
+    @property
+    def api(self) -> httpx.Client:
+        """One client kept for the server's life (closed by ``stop_server``), for tests
+        that make one-off calls: a fresh ``client()`` per call leaves its socket open."""
+        if self._shared is None:
+            self._shared = self.client()
+        return self._shared
 
 
 def start_server(tmp_path: Path, *extra: str, env: dict[str, str] | None = None) -> Server:
@@ -70,6 +79,8 @@ def start_server(tmp_path: Path, *extra: str, env: dict[str, str] | None = None)
 
 
 def stop_server(server: Server) -> None:
+    if server._shared is not None:
+        server._shared.close()
     server.proc.terminate()
     try:
         server.proc.wait(timeout=30)

@@ -80,6 +80,7 @@ def test_an_installed_wheel_serves_the_dashboard_and_the_scene(wheel, tmp_path):
     proc = subprocess.Popen([str(venv / "bin" / "vgc"), "serve", "--port", str(port),
                              "--recordings", str(tmp_path / "rec")], cwd=tmp_path, env=env,
                             stdout=log, stderr=subprocess.STDOUT)  # fmt: skip
+    log.close()  # the server writes through its own descriptor
     try:
         url = f"http://127.0.0.1:{port}"
         deadline = time.monotonic() + 120

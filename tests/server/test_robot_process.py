@@ -70,6 +70,12 @@ def test_the_loop_runs_in_its_own_process_with_a_priority(server):
     if os.geteuid() == 0:  # root may ask for real-time scheduling, and gets it
         assert proc["priority"] == "SCHED_FIFO 10"
     assert proc["viewer_blocks_dropped"] == 0
+    # The web process runs above ordinary work too (its event loop carries the e-stop),
+    # below the loop; its worker pool below ordinary work, whatever the web process has.
+    with server.client() as c:
+        web = c.get("/api/health").json()["web_priority"]
+    assert web == ("nice -5" if os.geteuid() == 0 else "normal")
+    assert os.getpriority(os.PRIO_PROCESS, server.proc.pid) == (-5 if os.geteuid() == 0 else 0)
 
 
 def test_a_crashed_robot_process_aborts_the_trial_keeps_the_file_and_restarts(server):
@@ -212,3 +218,29 @@ def test_an_answer_that_arrives_before_its_callback_does_not_deadlock_the_server
     assert not worker.is_alive(), "describe_future deadlocked on its own lock"
     assert got == [{"config": [0.0] * 4}]
     assert robot.describe_future(10).result(1) == got[0]  # and the answer was cached
+
+
+def _children_named(parent: int, name: str) -> list[int]:
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+                with open(f"/proc/{entry}/comm") as f:
+                    comm = f.read().strip()
+            except (OSError, ValueError, IndexError):
+                continue
+            if ppid == parent and comm == name:
+                out.append(int(entry))
+    return out
+
+
+def test_heavy_requests_run_in_workers_below_ordinary_work(server):
+    """Workspace maps, plans, comparisons run in worker processes at nice 10: an absolute
+    value, not relative to the web process (which may run at nice -5)."""
+    with server.client() as c:
+        assert c.get("/api/workspace?points=5&plane=xz", timeout=120).status_code == 200
+    workers = _children_named(server.proc.pid, "vgc-work")
+    assert workers, "no worker process"
+    assert {os.getpriority(os.PRIO_PROCESS, pid) for pid in workers} == {10}

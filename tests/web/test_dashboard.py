@@ -58,7 +58,7 @@ def browser_page(lab, browser):
 
 
 def api(lab: Server) -> httpx.Client:
-    return lab.client()
+    return lab.api
 
 
 def shot(page, name: str) -> Path:
@@ -544,12 +544,12 @@ def test_a_server_with_a_token_asks_for_it_once_and_then_runs_the_trial(browser,
         wait_text(page, "#notice-text", "Token saved")
         assert asked and "token" in asked[0].lower()
         wait_text(page, "#plan-status", "Reachable")  # the preview ran again, with it
-        assert server.client().get("/api/trials").json() == []  # refused without it
+        assert server.api.get("/api/trials").json() == []  # refused without it
         page.click("#start")
         try:
             wait_text(page, "#trial-state", "completed", 90)
         except AssertionError as err:  # say whether the server or the page lagged
-            trials = server.client().get("/api/trials").json()
+            trials = server.api.get("/api/trials").json()
             raise AssertionError(
                 f"{err}; the server's trials: {[(t['id'], t['status']) for t in trials]}"
             ) from None
