@@ -230,6 +230,9 @@ class HealthPublic(BaseModel):
     """Telemetry WebSockets open now."""
     telemetry_dropped: int
     """Telemetry viewers disconnected (close code 1013) for not keeping up."""
+    web_priority: str
+    """The web process's scheduling: 'nice -5' when permitted (its event loop carries the
+    emergency stop), else 'normal'."""
 
 
 class SensitivityPublic(BaseModel):

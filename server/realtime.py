@@ -20,13 +20,32 @@ from __future__ import annotations
 import contextlib
 import os
 
-__all__ = ["Scheduling", "FIFO_PRIORITY", "NICE", "name_process", "die_with_parent"]
+__all__ = ["Scheduling", "FIFO_PRIORITY", "NICE", "WEB_NICE", "name_process", "die_with_parent",
+           "raise_web_process"]  # fmt: skip
 
 FIFO_PRIORITY = 10
 NICE = -10
 BACKGROUND_FIFO_PRIORITY = 5
 BACKGROUND_NICE = -5
 MODES = ("auto", "fifo", "nice", "off")
+WEB_NICE = -5
+"""The web process's priority when permitted: its event loop carries the emergency stop."""
+
+
+def raise_web_process() -> str:
+    """Run the calling thread (the web process's main thread, before the event loop and
+    its threads start: they inherit it) at nice ``WEB_NICE`` when the OS allows, so a
+    machine busy with ordinary work (a browser, a script polling the API, the load
+    clients of bench/bench_estop.py) does not delay the emergency stop's handler. Below
+    the robot process's loop (SCHED_FIFO or nice -10); the worker pool sets its own
+    nice 10. ``VGC_WEB_PRIORITY=off`` leaves it ordinary. Returns what was obtained."""
+    if os.environ.get("VGC_WEB_PRIORITY", "auto") == "off":
+        return "normal"
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, WEB_NICE)
+    except OSError:
+        return "normal"
+    return f"nice {WEB_NICE}"
 
 
 def name_process(name: str) -> None:

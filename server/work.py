@@ -37,8 +37,8 @@ WORKER_NICE = 10
 def _init_worker() -> None:
     name_process("vgc-work")
     die_with_parent()
-    with contextlib.suppress(OSError):
-        os.nice(WORKER_NICE)
+    with contextlib.suppress(OSError):  # absolute: the web process may run raised
+        os.setpriority(os.PRIO_PROCESS, 0, WORKER_NICE)
 
 
 class WorkPool:

@@ -109,6 +109,10 @@ def _serve(app, settings) -> None:
     for open connections) and a bounded grace time for those connections."""
     import uvicorn
 
+    from server.realtime import raise_web_process
+
+    app.state.web_priority = raise_web_process()
+
     class Server(uvicorn.Server):
         def handle_exit(self, sig: int, frame: FrameType | None) -> None:
             try:

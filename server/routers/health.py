@@ -26,6 +26,7 @@ def health(request: Request) -> dict[str, object]:
         "backend": request.app.state.settings.backend,
         "telemetry_viewers": hub.viewer_count,
         "telemetry_dropped": hub.dropped_total,
+        "web_priority": getattr(request.app.state, "web_priority", "normal"),
     }
 
 
