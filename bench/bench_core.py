@@ -69,20 +69,37 @@ def bench_batch(plan, n: int) -> float:
     return time.perf_counter() - t0
 
 
-def bench_startup() -> tuple[float, float]:
-    """(median wall time of a 10-step `vgc run`, of `python -c pass`), cache warm."""
+def bench_startup() -> tuple[float, float, float]:
+    """(median wall time of a 10-step `vgc run`, of `vgc --help`, of `python -c pass`),
+    compile cache warm."""
     vgc = [sys.executable, "-m", "vgc_cli", "run", "--path", "step", "--duration", "0.01",
            "--json"]  # fmt: skip
     subprocess.run(vgc, check=True, capture_output=True, cwd=ROOT)  # warm the cache
     run = _median_time(lambda: subprocess.run(vgc, check=True, capture_output=True, cwd=ROOT), 5)
+    help_ = [sys.executable, "-m", "vgc_cli", "--help"]
+    shown = _median_time(lambda: subprocess.run(help_, check=True, capture_output=True), 7)
     bare = _median_time(lambda: subprocess.run([sys.executable, "-c", "pass"], check=True), 5)
-    return run, bare
+    return run, shown, bare
+
+
+def _print_startup() -> None:
+    run, shown, bare = bench_startup()
+    print(f"`vgc --help`: {shown:.3f} s wall (target 0.2 s: ratio {shown / 0.2:.2f}); "
+          f"python itself {bare:.3f} s")  # fmt: skip
+    print(
+        f"second `vgc run` (10 steps, warm cache): {run:.2f} s wall, of which python "
+        f"itself {bare:.2f} s (target 0.35 s: ratio {run / 0.35:.2f})"
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="100 gain sets instead of 1000")
+    parser.add_argument("--startup", action="store_true", help="only the start-up rows")
     args = parser.parse_args()
+    if args.startup:
+        _print_startup()
+        return
     plan = plan_trial(Geometry(), CirclePath(), 1000.0, 10.0)
     vg = Controller(paper_gains("circle", "vg"))
 
@@ -101,11 +118,7 @@ def main() -> None:
           f"({batch / (n * steps) * 1e6:.2f} us per trial-step on {os.cpu_count()} cores); "
           f"1000 sets: {per_1000:.1f} s (target 15 s: ratio {per_1000 / 15:.2f})")  # fmt: skip
 
-    run, bare = bench_startup()
-    print(
-        f"second `vgc run` (10 steps, warm cache): {run:.2f} s wall, of which python "
-        f"itself {bare:.2f} s (target < 1 s: ratio {run:.2f})"
-    )
+    _print_startup()
 
 
 if __name__ == "__main__":

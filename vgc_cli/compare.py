@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-from vgc_core import NotARecording
-from vgc_core.recording import compare_recordings, comparison_figure
-
 from .output import fail, print_json
 
 
@@ -25,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def execute(args: argparse.Namespace) -> int:
+    from vgc_core import NotARecording
+    from vgc_core.recording import compare_recordings, comparison_figure
+
     try:
         comparison = compare_recordings(args.a, args.b)
     except NotARecording as err:

@@ -10,12 +10,13 @@ name the field and what is allowed (vgc_core.make_plant and ArmDynamics check).
 from __future__ import annotations
 
 import argparse
-import dataclasses
-from typing import TypedDict
+from typing import TYPE_CHECKING, TypedDict
 
-from vgc_core import ArmDynamics, InvalidParameter, make_plant
-from vgc_core.dynamics import DAMPING_PER
-from vgc_core.plants import PLANT_KINDS, Plant
+from . import choices
+
+if TYPE_CHECKING:  # vgc_core is imported when options are used, not to print --help
+    from vgc_core import ArmDynamics
+    from vgc_core.plants import Plant
 
 
 class SimulatedPlant(TypedDict, total=False):
@@ -28,20 +29,22 @@ class SimulatedPlant(TypedDict, total=False):
 def add_plant_options(p: argparse.ArgumentParser) -> None:
     """--plant, --plant-option, --arm-damping-scale, --arm-damping-per."""
     g = p.add_argument_group("simulated plant (docs/model.md)")
-    g.add_argument("--plant", choices=tuple(PLANT_KINDS), default="direct",
+    g.add_argument("--plant", choices=choices.PLANT_KINDS, default="direct",
                    help="actuator model: direct (the paper's, default) or two_mass")  # fmt: skip
-    names = sorted({f.name for cls in PLANT_KINDS.values() for f in dataclasses.fields(cls)})
+    names = ", ".join(choices.PLANT_OPTIONS)
     g.add_argument("--plant-option", action="append", default=[], metavar="NAME=VALUE",
-                   help=f"a plant field, repeatable; one of: {', '.join(names)}")  # fmt: skip
+                   help=f"a plant field, repeatable; one of: {names}")  # fmt: skip
     g.add_argument("--arm-damping-scale", type=float, default=1.0, metavar="S",
                    help="factor on Table 1's arm dampers (default 1)")  # fmt: skip
-    g.add_argument("--arm-damping-per", choices=DAMPING_PER, default="coordinate",
+    g.add_argument("--arm-damping-per", choices=choices.DAMPING_PER, default="coordinate",
                    help="Table 1's dampers act once per coordinate (the paper's Eq. 16, "
                         "default) or once per platform (n c, like the springs)")  # fmt: skip
 
 
 def plant_from_args(args: argparse.Namespace) -> tuple[Plant, ArmDynamics]:
     """The plant and arm dynamics the options describe (InvalidParameter on bad ones)."""
+    from vgc_core import ArmDynamics, InvalidParameter, make_plant
+
     options: dict[str, object] = {}
     for item in args.plant_option:
         name, sep, value = item.partition("=")
@@ -56,4 +59,7 @@ def plant_from_args(args: argparse.Namespace) -> tuple[Plant, ArmDynamics]:
 
 def is_default(plant: Plant, dynamics: ArmDynamics) -> bool:
     """True when the options leave the paper's plant and Table 1 unchanged."""
+    from vgc_core import ArmDynamics
+    from vgc_core.plants import PLANT_KINDS
+
     return plant == PLANT_KINDS["direct"]() and dynamics == ArmDynamics()

@@ -5,13 +5,12 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from typing import TypedDict, cast
+from typing import TYPE_CHECKING, TypedDict, cast
 
-from vgc_core import NotARecording
-from vgc_core.errors import VgcError
-from vgc_core.recording import recover
-from vgc_core.recording.index import SORT_KEYS, Query, RecordingIndex
+from .choices import SORT_KEYS
 
+if TYPE_CHECKING:  # vgc_core is imported by the commands, not to print --help
+    from vgc_core.recording.index import RecordingIndex
 from .output import fail, print_json
 
 
@@ -71,6 +70,8 @@ def _fmt_s(value: float | None) -> str:
 
 
 def execute_ls(args: argparse.Namespace) -> int:
+    from vgc_core.recording.index import Query
+
     query = Query(path_kind=args.path_kind, controller=args.controller, tag=args.tag,
                   experiment=args.experiment, text=args.search, sort=args.sort,
                   descending=args.sort in ("start_time", "size_bytes"))  # fmt: skip
@@ -105,6 +106,8 @@ def execute_note(args: argparse.Namespace) -> int:
 
 
 def execute_tag(args: argparse.Namespace) -> int:
+    from vgc_core.recording.index import Query
+
     idx = _index(args.dir)
     if idx is None:
         return fail(f"no recordings folder {args.dir}")
@@ -117,10 +120,14 @@ def execute_tag(args: argparse.Namespace) -> int:
 
 
 def _index(folder: str) -> RecordingIndex | None:
+    from vgc_core.recording.index import RecordingIndex
+
     return RecordingIndex(folder) if Path(folder).is_dir() else None
 
 
 def _annotate(args: argparse.Namespace, notes=None, tags=None, idx=None) -> int:
+    from vgc_core.errors import VgcError
+
     idx = idx or _index(args.dir)
     if idx is None:
         return fail(f"no recordings folder {args.dir}")
@@ -133,6 +140,9 @@ def _annotate(args: argparse.Namespace, notes=None, tags=None, idx=None) -> int:
 
 
 def execute_recover(args: argparse.Namespace) -> int:
+    from vgc_core import NotARecording
+    from vgc_core.recording import recover
+
     try:
         out = recover(args.file, args.out)
     except NotARecording as err:

@@ -7,8 +7,6 @@ import argparse
 import sys
 import time
 
-from vgc_core import InvalidParameter, UnreachablePath
-
 from .output import fail
 
 
@@ -32,6 +30,7 @@ def _say(text: str) -> None:
 
 
 def execute(args: argparse.Namespace) -> int:
+    from vgc_core import InvalidParameter, UnreachablePath
     from vgc_study.report import reproduce
 
     t0 = time.perf_counter()

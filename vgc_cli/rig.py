@@ -8,13 +8,12 @@ import os
 import signal
 import sys
 
+from .choices import RIG_FAULTS
 from .output import fail
 from .plant_options import add_plant_options, plant_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from vgc_core.backends.rig import FAULT_HELP
-
     p = sub.add_parser(
         "rig", help="run the virtual rig (a simulated board on a pty or TCP socket)",
         description="Emulate the robot's motor-controller board: the simulated arm in real "
@@ -36,7 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "monotonic clock, s), seq, type; for SetVoltages also volts (as "
                         "received) and applied")  # fmt: skip
     p.add_argument("--fault", action="append", default=[], metavar="KIND=VALUE",
-                   help=f"inject a fault (repeatable): {FAULT_HELP}")  # fmt: skip
+                   help=f"inject a fault (repeatable): {RIG_FAULTS}")  # fmt: skip
     add_plant_options(p)
     # The emulated board's arm keeps the n c damping reading (vgc_core.backends.rig.
     # RIG_DYNAMICS says why); --arm-damping-per coordinate runs Eq. 16's.

@@ -4,25 +4,16 @@ from __future__ import annotations
 
 import argparse
 import sys
-
-from vgc_core import (
-    GEOMETRY_PRESETS,
-    Geometry,
-    InvalidParameter,
-    RecordingWriteError,
-    load_waypoints_csv,
-    run_spec,
-)
-from vgc_core.backends.select import make_backend
-from vgc_core.controllers import ERROR_SOURCES
-from vgc_core.paths import PATH_KINDS
-from vgc_core.sensitivity import direction_vector
-from vgc_core.spec import VG_GAIN_RULES, TrialSpec
+from typing import TYPE_CHECKING
 
 from .backend_options import add_backend_options
+from .choices import ERROR_SOURCES, GEOMETRY_PRESETS, PATH_KINDS, VG_GAIN_RULES
 from .output import fail, print_json
 from .plant_options import SimulatedPlant, add_plant_options, is_default, plant_from_args
-from .progress import ProgressBar
+
+if TYPE_CHECKING:  # vgc_core (numba, the kernels) is imported by execute, not for --help
+    from vgc_core import Geometry
+    from vgc_core.spec import TrialSpec
 
 EXIT_OK = 0
 EXIT_ABORTED = 1
@@ -82,7 +73,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_backend_options(p)
     add_plant_options(p)
     p.add_argument(
-        "--geometry", choices=tuple(GEOMETRY_PRESETS), default="default",
+        "--geometry", choices=GEOMETRY_PRESETS, default="default",
         help="simulated robot's geometry: default, or paper-fit (fitted to the paper's "
              "tips and |Lambda|, 2.2 mm rod circle; docs/model.md)",
     )  # fmt: skip
@@ -97,6 +88,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def build_spec(args: argparse.Namespace) -> TrialSpec:
     """The trial the options describe (InvalidParameter on bad values)."""
+    from vgc_core import InvalidParameter, load_waypoints_csv
+    from vgc_core.sensitivity import direction_vector
+    from vgc_core.spec import TrialSpec
+
     if args.waypoints and args.path != "waypoints":
         raise InvalidParameter("--waypoints", args.waypoints, "only with --path waypoints")
     if args.path == "waypoints" and not args.waypoints:
@@ -126,6 +121,11 @@ class _Simulated(SimulatedPlant, total=False):
 
 
 def execute(args: argparse.Namespace) -> int:
+    from vgc_core import GEOMETRY_PRESETS, InvalidParameter, RecordingWriteError, run_spec
+    from vgc_core.backends.select import make_backend
+
+    from .progress import ProgressBar
+
     try:
         spec = build_spec(args)
         spec.build_path()  # bad path values are refused here, with the flags named

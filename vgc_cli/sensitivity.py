@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-from vgc_core import Geometry, InvalidParameter, velocity_sensitivity
-
 from .output import fail, print_json
 
 
@@ -28,6 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def execute(args: argparse.Namespace) -> int:
+    from vgc_core import Geometry, InvalidParameter, velocity_sensitivity
+
     try:
         s = velocity_sensitivity(Geometry(), args.config, args.direction)
     except InvalidParameter as err:

@@ -9,8 +9,6 @@ import sys
 from pathlib import Path
 from types import FrameType
 
-from vgc_core import InvalidParameter
-
 from .backend_options import add_backend_options
 from .output import fail
 from .plant_options import SimulatedPlant, add_plant_options, is_default, plant_from_args
@@ -55,6 +53,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _token(args: argparse.Namespace) -> str | None:
     """From --token-file, else $VGC_TOKEN; --token still works but says why not to."""
+    from vgc_core import InvalidParameter
+
     if args.token_file:
         try:
             text = Path(args.token_file).read_text(encoding="utf-8").strip()
@@ -75,6 +75,7 @@ def execute(args: argparse.Namespace) -> int:
     # Imported here: `vgc run` and friends must not pay for the web stack.
     from server.app import create_app
     from server.settings import Settings
+    from vgc_core import InvalidParameter
 
     try:
         plant, dynamics = plant_from_args(args)

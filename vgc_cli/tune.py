@@ -6,9 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from vgc_core import InvalidParameter, UnreachablePath
-from vgc_core.paths import PATH_KINDS
-
+from .choices import PATH_KINDS
 from .output import fail, print_json
 from .plant_options import add_plant_options, plant_from_args
 
@@ -57,7 +55,7 @@ class _Progress:
 
 
 def execute(args: argparse.Namespace) -> int:
-    from vgc_core import Simulator
+    from vgc_core import InvalidParameter, Simulator, UnreachablePath
     from vgc_core.tuning import tune
 
     controllers = ("pid", "vg") if args.controller == "both" else (args.controller,)
