@@ -78,6 +78,25 @@ def start_server(tmp_path: Path, *extra: str, env: dict[str, str] | None = None)
     raise RuntimeError("vgc serve did not become healthy in 60 s")
 
 
+def children_named(parent: int, name: str) -> list[int]:
+    """The pids of ``parent``'s children whose name (/proc/PID/comm) is ``name``: the
+    robot process calls itself vgc-robot, the workers vgc-work."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{entry}/comm") as f:
+                comm = f.read().strip()
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == parent and comm == name:
+            out.append(int(entry))
+    return out
+
+
 def stop_server(server: Server) -> None:
     if server._shared is not None:
         server._shared.close()

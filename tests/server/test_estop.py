@@ -22,7 +22,7 @@ import pytest
 
 from vgc_core.recording import Recording
 
-from .conftest import start_server, stop_server, wait_status, wait_trial_time
+from .conftest import children_named, start_server, stop_server, wait_status, wait_trial_time
 from .loads import LOAD_KINDS, applied, estop_raw
 
 BOUND_S = 1.0
@@ -102,20 +102,7 @@ def test_stop_of_an_ended_trial_says_so(server):
 
 def _robot_processes(server_pid: int) -> list[int]:
     """The server's children named vgc-robot (the robot process sets its name)."""
-    out = []
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/stat") as f:
-                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
-            with open(f"/proc/{entry}/comm") as f:
-                comm = f.read().strip()
-        except (OSError, ValueError, IndexError):
-            continue
-        if ppid == server_pid and comm == "vgc-robot":
-            out.append(int(entry))
-    return out
+    return children_named(server_pid, "vgc-robot")
 
 
 def test_concurrent_respawns_give_exactly_one_robot_process(tmp_path):

@@ -15,7 +15,14 @@ from vgc_core import InvalidParameter, UnreachablePath
 from vgc_core.errors import RecordingWriteError
 from vgc_core.recording import Recording
 
-from .conftest import settle, start_server, stop_server, wait_status, wait_trial_time
+from .conftest import (
+    children_named,
+    settle,
+    start_server,
+    stop_server,
+    wait_status,
+    wait_trial_time,
+)
 
 
 @pytest.fixture
@@ -220,27 +227,11 @@ def test_an_answer_that_arrives_before_its_callback_does_not_deadlock_the_server
     assert robot.describe_future(10).result(1) == got[0]  # and the answer was cached
 
 
-def _children_named(parent: int, name: str) -> list[int]:
-    out = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as f:
-                    ppid = int(f.read().rsplit(")", 1)[1].split()[1])
-                with open(f"/proc/{entry}/comm") as f:
-                    comm = f.read().strip()
-            except (OSError, ValueError, IndexError):
-                continue
-            if ppid == parent and comm == name:
-                out.append(int(entry))
-    return out
-
-
 def test_heavy_requests_run_in_workers_below_ordinary_work(server):
     """Workspace maps, plans, comparisons run in worker processes at nice 10: an absolute
     value, not relative to the web process (which may run at nice -5)."""
     with server.client() as c:
         assert c.get("/api/workspace?points=5&plane=xz", timeout=120).status_code == 200
-    workers = _children_named(server.proc.pid, "vgc-work")
+    workers = children_named(server.proc.pid, "vgc-work")
     assert workers, "no worker process"
     assert {os.getpriority(os.PRIO_PROCESS, pid) for pid in workers} == {10}
