@@ -29,9 +29,11 @@ from typing import Protocol
 import numpy as np
 
 from vgc_core.backends.base import SampleBlock
+from vgc_core.controllers import Controller
 from vgc_core.geometry import Geometry
 from vgc_core.loop import TrialResult
 from vgc_core.spec import TrialSpec
+from vgc_core.trial import controller_without_plan
 
 from .errors import ExperimentRunning, RobotProcessDied, TrialConflict, UnknownTrial
 from .robot import EstopAck, RobotProcess, TrialStarted
@@ -109,13 +111,13 @@ class EstopReceipt:
     waits in its channel and aborts whatever trial it was about to run)."""
 
 
-def _named_controller(spec: TrialSpec):
+def _named_controller(spec: TrialSpec) -> Controller:
     """The controller to name in a result the robot process could not give (matched VG
     gains need the plan, which died with it: named by their rule)."""
+    controller = controller_without_plan(spec)
     if spec.gain_rule == "matched":
-        gains = dataclasses.replace(spec, vg_gains="paper", kp=None, kd=None).build_controller()
-        return dataclasses.replace(gains, gains_from={"rule": "matched (plan lost)"})
-    return spec.build_controller()
+        return dataclasses.replace(controller, gains_from={"rule": "matched (plan lost)"})
+    return controller
 
 
 def _result_dict(result: TrialResult | None) -> dict[str, object] | None:

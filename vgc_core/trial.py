@@ -24,7 +24,7 @@ from .planning import Limits, TrialPlan, plan_trial
 from .spec import TrialSpec
 
 __all__ = ["TrialRun", "wire_trial", "run_trial", "run_spec", "prepare_spec", "plan_spec",
-           "use_spec_noise"]  # fmt: skip
+           "use_spec_noise", "controller_without_plan"]  # fmt: skip
 
 
 class TrialRun:
@@ -181,13 +181,14 @@ def run_spec(
         trial = prepare_spec(backend, spec, limits=limits, subscribers=subscribers,
                              realtime=realtime, recordings=recordings, labels=labels)  # fmt: skip
     except UnreachablePath as refusal:
-        return TrialResult.rejected(str(refusal), _controller_or_paper(spec), path.to_dict(),
+        return TrialResult.rejected(str(refusal), controller_without_plan(spec), path.to_dict(),
                                     backend.name, spec.rate_hz)  # fmt: skip
     return trial.run()
 
 
-def _controller_or_paper(spec: TrialSpec) -> Controller:
-    """The controller to name in a rejection: matched gains have no plan to match on."""
+def controller_without_plan(spec: TrialSpec) -> Controller:
+    """The controller to name in a result that has no plan (a rejection, a robot process
+    that died with it): matched gains have nothing to match on, so the paper's stand in."""
     if spec.gain_rule == "matched":
         return dataclasses.replace(spec, vg_gains="paper", kp=None, kd=None).build_controller()
     return spec.build_controller()
