@@ -13,6 +13,18 @@ With the state y = [psi, psi_dot] and W = I - gamma h [[0, I], [-M^-1 K, -M^-1 D
 each solve W k = r reduces to one 4x4 SPD system
 (M + gamma h D + gamma^2 h^2 K) k_v = M r_v - gamma h K r_psi, k_psi = r_psi + gamma h k_v.
 
+``exponential`` solves the step's linearisation exactly: over one step the inertia
+M(psi_n), gravity, the velocity products and the rod-force torques are held at the
+step's start (they change little in a millisecond), which leaves the linear system
+M psi_ddot + D psi_dot + K psi = F with constant F. Its velocity relaxes towards the
+quasi-static D^-1 (F - K psi) through exp(-M^-1 D t): the slowest of those modes has a
+time constant of about a quarter of a millisecond, comparable to the control period,
+which one ROS2 step does not resolve (R(-4) = 0.17 where exp(-4) = 0.018). The
+springs, K/D ~ 1 1/s against D/M ~ 4000 1/s, enter as a force changing linearly over
+the step (-K vbar t, vbar from a first pass without them). One evaluation of the dynamics terms (the closed loop's
+measurement already made it) and one 4x4 matrix exponential per step.
+docs/model.md gives its agreement with RK4 at small steps, and ROS2's disagreement.
+
 ``rk4`` is the classical explicit method with many small substeps, kept as the
 reference the tests compare ROS2 against.
 """
@@ -25,16 +37,20 @@ import numpy as np
 from numba import njit
 
 from . import plants as _p
-from ._linalg import cholesky_solve
-from .dynamics import _stiffness_damping, _terms
+from ._linalg import cholesky_back, cholesky_factor, cholesky_solve, expm4
+from .dynamics import D_CX, D_CY, _damping_factor, _stiffness_damping, _terms
 
-__all__ = ["INTEGRATORS", "ROS2", "RK4"]
+__all__ = ["INTEGRATORS", "ROS2", "RK4", "EXPONENTIAL"]
 
 ROS2 = 0
 RK4 = 1
-INTEGRATORS = {"ros2": ROS2, "rk4": RK4}
+EXPONENTIAL = 2
+INTEGRATORS = {"ros2": ROS2, "rk4": RK4, "exponential": EXPONENTIAL}
 
 _GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+MAT_COUNT = 5
+"""4x4 matrices of scratch ``mat``: W, M_n and a Cholesky factor (ROS2); -h M^-1 D,
+its exponential, a factor and two products (exponential)."""
 BUF_ROWS, BUF_COLS = 26, 24
 """Shape of the step scratch ``buf``: rows 0-11 the arm's ROS2/RK4 (4-vectors), rows
 12-25 the two-mass drive's (20-state vectors and a flattened 6x4 J_lpsi)."""
@@ -47,7 +63,7 @@ class StepWork:
         self.terms = terms_args
         self.forces = np.zeros(6)
         self.buf = np.zeros((BUF_ROWS, BUF_COLS))
-        self.mat = np.zeros((3, 4, 4))
+        self.mat = np.zeros((MAT_COUNT, 4, 4))
 
 
 @njit(cache=True, inline="always")
@@ -158,6 +174,73 @@ def _ros2_step(state, g, d, forces, h, terms, buf, mat, fresh):
         vel[a] += h * (1.5 * k1v[a] + 0.5 * k2v[a])
 
 
+@njit(cache=True, inline="always")
+def _exponential_step(state, g, d, forces, h, terms, buf, mat, fresh):
+    """One step of length h on state = [psi, psi_dot] by the exact solution of the step's
+    linearisation (see the module's docstring), in place. ``fresh`` as for ROS2."""
+    psi = state[0:4]
+    vel = state[4:8]
+    stiff, damp = buf[0], buf[1]
+    _stiffness_damping(g, d, stiff, damp)
+    if not fresh:
+        _terms(psi, vel, g, d, terms)
+    M, bias, jl = terms[0], terms[1], terms[3]
+    B, E, chol = mat[0], mat[1], mat[2]
+    g0, dv, w, col, unit = buf[2], buf[3], buf[4], buf[5], buf[6]
+    if not cholesky_factor(M, chol):
+        for a in range(8):
+            state[a] = math.nan
+        return
+    for j in range(4):
+        for a in range(4):
+            unit[a] = 0.0
+        unit[j] = -h * damp[j]
+        cholesky_back(chol, unit, col)
+        for a in range(4):
+            B[a, j] = col[a]
+    expm4(B, E, mat[3], mat[4])
+    # G0 = F - K psi_n = J^T f - bias_n + D v_n
+    for a in range(4):
+        s = damp[a] * vel[a] - bias[a]
+        for j in range(6):
+            s += jl[j, a] * forces[j]
+        g0[a] = s
+    # Pass 0 without the springs' change over the step, for the mean velocity vbar;
+    # pass 1 with the springs' force taken as -K vbar t, whose particular solution is
+    # v_p(t) = D^-1 (G0 + M D^-1 K vbar) - D^-1 K vbar t.
+    q, a0 = buf[7], buf[8]
+    for a in range(4):
+        q[a] = 0.0
+    for sweep in range(2):
+        for a in range(4):
+            s = 0.0
+            for b in range(4):
+                s += M[a, b] * q[b]
+            a0[a] = (g0[a] + s) / damp[a]
+            dv[a] = vel[a] - a0[a]
+        for a in range(4):
+            s = dv[a]
+            for b in range(4):
+                s -= E[a, b] * dv[b]
+            w[a] = s
+        for a in range(4):
+            s = 0.0
+            for b in range(4):
+                s += M[a, b] * w[b]
+            col[a] = h * a0[a] - 0.5 * h * h * q[a] + s / damp[a]
+        if sweep == 0:
+            for a in range(4):
+                q[a] = stiff[a] * col[a] / (h * damp[a])
+    for a in range(4):
+        s = a0[a] - h * q[a]
+        for b in range(4):
+            s += E[a, b] * dv[b]
+        unit[a] = s
+    for a in range(4):
+        psi[a] += col[a]
+        vel[a] = unit[a]
+
+
 @njit(cache=True)
 def _rk4_step(state, g, d, forces, h, terms, buf, mat):
     """One classical RK4 step of length h (reference only: needs h << 1e-4 s)."""
@@ -191,6 +274,13 @@ def _rk4_step(state, g, d, forces, h, terms, buf, mat):
         state[4 + a] = y0v[a] + h / 6.0 * kv_sum[a]
 
 
+@njit(cache=True, inline="always")
+def _damped(g, d):
+    """Every coordinate has a damper (the exponential step divides by them; an undamped
+    arm, damping_scale 0, steps with ROS2)."""
+    return _damping_factor(g, d) * min(d[D_CX], d[D_CY]) > 0.0
+
+
 @njit(cache=True)
 def _advance(state, u, g, d, p, dt, t, substeps, method, terms, forces, buf, mat, fresh):
     """Advance the plant by one control period dt from time t with the voltages u held.
@@ -206,7 +296,9 @@ def _advance(state, u, g, d, p, dt, t, substeps, method, terms, forces, buf, mat
         return
     for i in range(substeps):
         _rod_forces(u, p, forces, t + i * h)
-        if method == ROS2:
+        if method == EXPONENTIAL and _damped(g, d):
+            _exponential_step(state, g, d, forces, h, terms, buf, mat, fresh and i == 0)
+        elif method != RK4:
             _ros2_step(state, g, d, forces, h, terms, buf, mat, fresh and i == 0)
         else:
             _rk4_step(state, g, d, forces, h, terms, buf, mat)
@@ -381,7 +473,7 @@ def _two_mass_step(state, motor_f, g, d, p, h, t, method, terms, buf, mat):
     F1, k1, y2, F2, k2 = buf[16], buf[17], buf[18], buf[19], buf[20]
     rhs, chol = buf[11], mat[2]
     n = 20
-    if method == ROS2:
+    if method != RK4:
         stiff, damp = buf[0], buf[1]
         _stiffness_damping(g, d, stiff, damp)
         _arm_rows(state, t, p, g, d, terms, F1, spring, arm_f, rhs, chol)

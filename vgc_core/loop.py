@@ -113,10 +113,10 @@ class _Stats:
         self.kp = [math.inf, -math.inf, 0.0]
         self.kd = [math.inf, -math.inf, 0.0]
 
-    def add(self, block: SampleBlock) -> None:
+    def add(self, block: SampleBlock, e: np.ndarray) -> None:
+        """Add a block and the norms of its tracking errors (n)."""
         if len(block) == 0:
             return
-        e = np.linalg.norm(block.tracking_error, axis=1)
         self.steps += len(block)
         self.err2 += float(e @ e)
         self.err_max = max(self.err_max, float(e.max()))
@@ -221,13 +221,18 @@ class ControlLoop:
                 # An abort (emergency stop) that made the backend fail names the cause.
                 status, reason = "aborted", self._abort_reason or str(err)
                 break
-            fault = self._safety_fault(block)
+            # The error and its norms once per block: the safety check, S and the
+            # statistics all read them (computed three times, it was a tenth of a trial's time).
+            error = block.tracking_error
+            norms = np.sqrt(np.einsum("ij,ij->i", error, error))
+            fault = self._safety_fault(block, norms)
             if fault is not None:
                 self.backend.zero_outputs()
                 status, reason = "aborted", fault
                 block = block.truncated(self._first_bad)
-            block.S[:], block.S_osc[:] = self.meter.update_both(block.tracking_error)
-            stats.add(block)
+                error, norms = error[: len(block)], norms[: len(block)]
+            block.S[:], block.S_osc[:] = self.meter.update_both(error)
+            stats.add(block, norms)
             k += len(block)
             self.steps_done = k
             for subscriber in self._subscribers:
@@ -250,9 +255,9 @@ class ControlLoop:
             result = dataclasses.replace(result, pacing_ms={**pacing, "max": float(late.max())})
         return result
 
-    def _safety_fault(self, block: SampleBlock) -> str | None:
-        """A reason to abort if the arm left the safe envelope in this block."""
-        err = np.linalg.norm(block.tracking_error, axis=1)
+    def _safety_fault(self, block: SampleBlock, err: np.ndarray) -> str | None:
+        """A reason to abort if the arm left the safe envelope in this block (``err``:
+        the norms of its tracking errors)."""
         bad = ~np.isfinite(err) | (err > self.max_error_m) | ~np.all(np.isfinite(block.voltage), 1)
         if not bad.any():
             return None

@@ -39,6 +39,39 @@ _RANGE_TOL = 1e-9  # a direction component this small in a lost direction is ign
 _CHOL_TOL = 1e-8  # Cholesky pivots below this fraction of trace(J J^T): use the eigen path
 
 
+@njit(cache=True)
+def _singular_solve(a00, a01, a02, a11, a12, a22, direction):
+    """(ok, q) with q = (J J^T)^+ direction by the eigen-decomposition of J J^T (given by
+    its upper triangle), near a singularity; ok is False when the direction needs
+    motion along a lost direction of J_xpsi.
+
+    A function of its own, not inlined: its scratch arrays are then allocated per call.
+    Inlined into a numba ``prange`` loop they were hoisted out of it and shared by the
+    threads (numba's allocation hoisting), one of the two races that made the parallel
+    batch score VG wrongly.
+    """
+    a = np.empty((3, 3))
+    a[0, 0], a[0, 1], a[0, 2] = a00, a01, a02
+    a[1, 0], a[1, 1], a[1, 2] = a01, a11, a12
+    a[2, 0], a[2, 1], a[2, 2] = a02, a12, a22
+    w = np.empty(3)
+    v = np.empty((3, 3))
+    sym3_eig(a, w, v)
+    wmax = max(w[0], max(w[1], w[2]))
+    q0 = q1 = q2 = 0.0
+    for e in range(3):
+        z = v[0, e] * direction[0] + v[1, e] * direction[1] + v[2, e] * direction[2]
+        if w[e] <= _RANK_TOL * wmax:
+            if abs(z) > _RANGE_TOL:
+                return False, 0.0, 0.0, 0.0
+            continue
+        coef = z / w[e]
+        q0 += v[0, e] * coef
+        q1 += v[1, e] * coef
+        q2 += v[2, e] * coef
+    return True, q0, q1, q2
+
+
 @njit(cache=True, inline="always")
 def _sensitivity(jx, jl, direction, lam_out):
     """|Lambda| for a unit ``direction`` (3); writes Lambda (3) into lam_out.
@@ -81,26 +114,11 @@ def _sensitivity(jx, jl, direction, lam_out):
         q1 = (y1 - l21 * q2) / l11
         q0 = (y0 - l10 * q1 - l20 * q2) / l00
     else:
-        a = np.empty((3, 3))
-        a[0, 0], a[0, 1], a[0, 2] = a00, a01, a02
-        a[1, 0], a[1, 1], a[1, 2] = a01, a11, a12
-        a[2, 0], a[2, 1], a[2, 2] = a02, a12, a22
-        w = np.empty(3)
-        v = np.empty((3, 3))
-        sym3_eig(a, w, v)
-        wmax = max(w[0], max(w[1], w[2]))
-        for e in range(3):
-            z = v[0, e] * direction[0] + v[1, e] * direction[1] + v[2, e] * direction[2]
-            if w[e] <= _RANK_TOL * wmax:
-                if abs(z) > _RANGE_TOL:
-                    for i in range(3):
-                        lam_out[i] = 0.0
-                    return 0.0
-                continue
-            coef = z / w[e]
-            q0 += v[0, e] * coef
-            q1 += v[1, e] * coef
-            q2 += v[2, e] * coef
+        ok, q0, q1, q2 = _singular_solve(a00, a01, a02, a11, a12, a22, direction)
+        if not ok:
+            for i in range(3):
+                lam_out[i] = 0.0
+            return 0.0
     ss = 0.0
     for j in range(6):
         ldot = 0.0

@@ -16,10 +16,12 @@ from vgc_core import (
     Controller,
     ControlLoop,
     DirectDrive,
+    InvalidParameter,
     PIDGains,
     ServoSettings,
     Simulator,
     StepPath,
+    VGGains,
     fluctuation_index,
     oscillation_index,
     plan_trial,
@@ -286,17 +288,25 @@ def test_unreachable_path_is_rejected_before_anything_moves():
     np.testing.assert_array_equal(sim.state, before)
 
 
-def test_batched_scores_equal_single_runs(circle_plan):
+def test_batched_scores_equal_single_runs_under_every_thread_count(circle_plan):
+    """The batch's rows are shared among 1, 2 and 3 threads; every row must equal its
+    single run (a race on shared scratch, what broke the prange version, would not)."""
     sim = Simulator()
     controllers = [
         Controller(paper_gains("circle", "vg")),
         Controller(paper_gains("circle", "pid")),
         Controller(PIDGains(kp=90.0, ki=10.0, kd=1.0)),
+        Controller(VGGains(k1=6000.0, ki=19.0, k2=0.03)),
+        Controller(VGGains(k1=15000.0, ki=19.0, k2=0.05)),
     ]
-    scores = batch_scores(sim, controllers, circle_plan, sample_stride(circle_plan.dt))
-    for c, row in zip(controllers, scores, strict=True):
-        single = ControlLoop(Simulator(), c, circle_plan).run()
-        assert row[0] == pytest.approx(single.mean_S, rel=1e-9)
-        assert row[1] == pytest.approx(single.rms_error_m, rel=1e-9)
-        assert row[2] == pytest.approx(single.max_error_m, rel=1e-9)
-        assert row[3] == 1.0
+    singles = [ControlLoop(Simulator(), c, circle_plan).run() for c in controllers]
+    stride = sample_stride(circle_plan.dt)
+    for workers in (1, 2, 3):
+        scores = batch_scores(sim, controllers, circle_plan, stride, workers=workers)
+        for single, row in zip(singles, scores, strict=True):
+            assert row[0] == pytest.approx(single.mean_S, rel=1e-9)
+            assert row[1] == pytest.approx(single.rms_error_m, rel=1e-9)
+            assert row[2] == pytest.approx(single.max_error_m, rel=1e-9)
+            assert row[3] == 1.0
+    with pytest.raises(InvalidParameter, match="workers"):
+        batch_scores(sim, controllers, circle_plan, stride, workers=0)

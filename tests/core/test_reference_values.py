@@ -9,10 +9,12 @@ Three kinds:
   or the sensitivity code; update them only with a reason in the commit (and
   docs/model.md and the report).
 * **Short closed-loop trials** (2 s, the paper's gains, the default simulator): mean S,
-  mean S_osc, RMS and max error, measured on 2026-12-16 after the damping became
-  Eq. 16's. A change of the physics, the integrator, the planner or the servo law moves
-  them; if such a change is intended, re-measure and say why in the commit. The
-  tolerance (0.5 %) is well above the run-to-run spread (the simulator is
+  mean S_osc, RMS and max error, measured on 2026-12-21 when the exponential step
+  became the default (issue 16). They agree with RK4 at 25 us within 0.35 % (S_osc of
+  the line's PID within 3 %); the ROS2 values they replace were 1.5x (PID) and 2.2x
+  (VG) the converged mean S on the line. A change of the physics, the integrator, the
+  planner or the servo law moves them; if such a change is intended, re-measure and
+  say why in the commit. The tolerance (0.5 %) is well above the run-to-run spread (the simulator is
   deterministic: 0) and far below the effect of any real change seen so far (the
   damping reading moved the circle's PID mean S 8.5x).
 """
@@ -68,10 +70,10 @@ def test_lambda_at_the_papers_configurations(config, direction, value):
 
 REFERENCE = {
     # (path, controller): (mean S, mean S_osc, RMS error, max error), 2 s, paper's gains
-    ("line", "pid"): (1.73206e-08, 8.23456e-10, 2.17409e-03, 3.92441e-03),
-    ("line", "vg"): (1.32678e-08, 1.22534e-08, 6.43559e-04, 1.34866e-03),
-    ("circle", "pid"): (1.29152e-08, 1.44536e-10, 1.41149e-03, 2.71659e-03),
-    ("circle", "vg"): (1.99814e-09, 4.18516e-12, 5.62435e-04, 1.11108e-03),
+    ("line", "pid"): (1.17266e-08, 2.24024e-10, 2.17605e-03, 3.79595e-03),
+    ("line", "vg"): (6.13653e-09, 5.57382e-09, 6.37686e-04, 1.34863e-03),
+    ("circle", "pid"): (1.31944e-08, 7.09217e-11, 1.45318e-03, 2.74013e-03),
+    ("circle", "vg"): (1.99835e-09, 4.18554e-12, 5.62470e-04, 1.11115e-03),
 }
 
 

@@ -23,7 +23,15 @@ from ..dynamics import ArmDynamics, TermsWork, _terms, static_rod_forces
 from ..errors import InvalidParameter
 from ..fluctuation import _window_s
 from ..geometry import Geometry
-from ..integrators import BUF_COLS, BUF_ROWS, INTEGRATORS, StepWork, _advance, _measure
+from ..integrators import (
+    BUF_COLS,
+    BUF_ROWS,
+    INTEGRATORS,
+    MAT_COUNT,
+    StepWork,
+    _advance,
+    _measure,
+)
 from ..kinematics import rod_lengths
 from ..planning import TrialPlan
 from ..plants import P_FORCE_PER_VOLT, DirectDrive, Noise, Plant, TwoMassDrive
@@ -77,8 +85,13 @@ def _batch(state0, cs, preload, g, d, p, method, substeps, dt, rods_des, tip_des
 
     scores[b] = (mean S, RMS tracking error, max tracking error, final-state finite).
     Serial and ``nogil``: ``batch_scores`` runs one call per core on Python threads.
-    (numba's ``prange`` version gave wrong VG scores on a fresh compile in CI while the
-    same code was right elsewhere; plain threads over independent calls cannot.)
+    Why not numba's ``prange`` (issue 16): a ``prange`` version of this loop scored VG
+    wrongly, and the cause was found: scratch shared by the threads. ``rods_meas`` and
+    ``tip_meas`` were allocated once outside the loop, and numba hoists the allocations
+    of inlined code out of a ``prange`` loop, so the sensitivity's scratch near a
+    singularity (the straight start) became shared as well. With both per row the
+    ``prange`` version agrees; plain threads over calls with their own scratch cannot
+    race at all, cost nothing measurable against it, and compile faster.
     """
     steps = rods_des.shape[0]
     B = cs.shape[0]
@@ -89,7 +102,7 @@ def _batch(state0, cs, preload, g, d, p, method, substeps, dt, rods_des, tip_des
                         np.zeros((B, fr + 1, 3, 4)), np.zeros((B, fr + 1, 3)))  # fmt: skip
     cdR, cRd, cRdd, cq = (np.zeros((B, fr, 4, 3, 3)), np.zeros((B, fr, 3, 3)),
                           np.zeros((B, fr, 3, 3)), np.zeros((B, 2, 8, 3, 3)))  # fmt: skip
-    forces_all, mat_all = np.zeros((B, 6)), np.zeros((B, 3, 4, 4))
+    forces_all, mat_all = np.zeros((B, 6)), np.zeros((B, MAT_COUNT, 4, 4))
     buf_all = np.zeros((B, BUF_ROWS, BUF_COLS))
     n_state = state0.shape[0]
     states = np.zeros((B, n_state))
@@ -156,7 +169,7 @@ class Simulator:
         geometry: Geometry | None = None,
         dynamics: ArmDynamics | None = None,
         plant: Plant | None = None,
-        integrator: str = "ros2",
+        integrator: str = "exponential",
         substeps: int = 1,
     ) -> None:
         if integrator not in INTEGRATORS:
@@ -278,12 +291,16 @@ def batch_scores(
     plan: TrialPlan,
     stride: int,
     window: int = 5,
+    workers: int | None = None,
 ) -> np.ndarray:
     """Run the same plan once per controller, in parallel, and score each run.
 
     Returns an (N, 4) array: mean S (m^2), RMS and max tracking error (m), and 1.0
     where the run stayed finite (0.0 where it diverged). All controllers must share
     the servo settings' preload choice; the start and preload are the plan's.
+    ``workers``: threads (default: one per core). Each runs its share of the rows in
+    one serial compiled call with scratch of its own, so the scores do not depend on
+    the count (tested for 1 to 3).
     """
     if not controllers:
         raise InvalidParameter("controllers", controllers, "at least one controller")
@@ -293,7 +310,9 @@ def batch_scores(
         preload = np.zeros(6)
     state0 = simulator.initial_state(plan.start_config)
     scores = np.zeros((len(controllers), 4))
-    workers = max(1, min(os.cpu_count() or 1, len(controllers)))
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise InvalidParameter("workers", workers, "an integer >= 1")
+    workers = max(1, min(workers or os.cpu_count() or 1, len(controllers)))
     chunks = np.array_split(np.arange(len(controllers)), workers)
 
     def run(idx: np.ndarray) -> None:
