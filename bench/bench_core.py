@@ -1,9 +1,12 @@
 """Core speed: per-step cost of the closed loop, real-time factor, batched gain sets,
-and the start-up of a second `vgc run` process (compiled code cached).
+the start-up of `vgc` processes (compiled code cached), a recorded 10 s trial end to
+end, and (``--fresh``) the first trial with nothing compiled.
 
-Targets (issue 2, on a 2-core machine): >= 200x real time (<= 5 us a control step,
-everything included), 1,000 gain sets on a 10 s path in <= 15 s, and a second
-`vgc run` that starts computing in < 1 s.
+Targets (issue 16, on a 2-core machine): a ControlLoop step <= 2 us (>= 500x real
+time), 1,000 VG gain sets on the 10 s circle in <= 10 s, `vgc --help` <= 0.2 s, a
+10-step `vgc run` <= 0.35 s, a recorded 10 s `vgc run` <= 0.67 s (>= 15x real time),
+the first trial on a fresh machine <= 20 s. Each row prints its ratio to the target
+(below 1: met).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -69,6 +73,34 @@ def bench_batch(plan, n: int) -> float:
     return time.perf_counter() - t0
 
 
+def bench_recorded_trial() -> tuple[float, float]:
+    """(median wall time of a recorded 10 s circle `vgc run`, of the same unrecorded),
+    compile cache warm."""
+    with tempfile.TemporaryDirectory() as tmp:
+        base = [sys.executable, "-m", "vgc_cli", "run", "--path", "circle", "--duration", "10",
+                "--json"]  # fmt: skip
+        rec = [*base, "--recordings", tmp]
+        subprocess.run(rec, check=True, capture_output=True, cwd=ROOT)
+        recorded = _median_time(lambda: subprocess.run(rec, check=True, capture_output=True,
+                                                       cwd=ROOT), 3)  # fmt: skip
+    bare = [*base, "--no-record"]
+    unrecorded = _median_time(lambda: subprocess.run(bare, check=True, capture_output=True,
+                                                     cwd=ROOT), 3)  # fmt: skip
+    return recorded, unrecorded
+
+
+def bench_fresh_compile() -> float:
+    """Wall time of a first 10-step `vgc run` with an empty kernel cache (what a fresh
+    machine pays before its first trial)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "NUMBA_CACHE_DIR": tmp}
+        vgc = [sys.executable, "-m", "vgc_cli", "run", "--path", "circle", "--duration",
+               "0.01", "--no-record", "--json"]  # fmt: skip
+        t0 = time.perf_counter()
+        subprocess.run(vgc, check=True, capture_output=True, cwd=ROOT, env=env)
+        return time.perf_counter() - t0
+
+
 def bench_startup() -> tuple[float, float, float]:
     """(median wall time of a 10-step `vgc run`, of `vgc --help`, of `python -c pass`),
     compile cache warm."""
@@ -96,6 +128,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="100 gain sets instead of 1000")
     parser.add_argument("--startup", action="store_true", help="only the start-up rows")
+    parser.add_argument("--fresh", action="store_true",
+                        help="also time a first trial with nothing compiled (minutes)")  # fmt: skip
     args = parser.parse_args()
     if args.startup:
         _print_startup()
@@ -107,18 +141,27 @@ def main() -> None:
     loop = bench_loop(plan, vg)
     steps = plan.steps
     print(f"closed-loop kernel: {kernel / steps * 1e6:.2f} us/step (median of 7, 10 s circle)")
+    per_step = loop / steps * 1e6
     rtf = plan.duration_s / loop
-    print(f"ControlLoop:        {loop / steps * 1e6:.2f} us/step, real-time factor "
-          f"{rtf:.0f}x (target 200x: ratio {rtf / 200:.2f})")  # fmt: skip
+    print(f"ControlLoop:        {per_step:.2f} us/step, real-time factor {rtf:.0f}x "
+          f"(target 2 us, 500x: ratio {per_step / 2.0:.2f})")  # fmt: skip
 
     n = 100 if args.quick else 1000
     batch = bench_batch(plan, n)
     per_1000 = batch / n * 1000
     print(f"batch: {n} VG gain sets x 10 s circle in {batch:.1f} s "
           f"({batch / (n * steps) * 1e6:.2f} us per trial-step on {os.cpu_count()} cores); "
-          f"1000 sets: {per_1000:.1f} s (target 15 s: ratio {per_1000 / 15:.2f})")  # fmt: skip
+          f"1000 sets: {per_1000:.1f} s (target 10 s: ratio {per_1000 / 10:.2f})")  # fmt: skip
 
     _print_startup()
+    recorded, unrecorded = bench_recorded_trial()
+    print(f"10 s circle `vgc run`, end to end: recorded {recorded:.2f} s "
+          f"({10 / recorded:.1f}x real time), unrecorded {unrecorded:.2f} s "
+          f"(target 0.67 s recorded: ratio {recorded / 0.67:.2f})")  # fmt: skip
+    if args.fresh:
+        fresh = bench_fresh_compile()
+        print(f"first 10-step `vgc run` with nothing compiled: {fresh:.1f} s "
+              f"(target 20 s: ratio {fresh / 20:.2f})")  # fmt: skip
 
 
 if __name__ == "__main__":
