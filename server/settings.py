@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vgc_core import ArmDynamics, InvalidParameter
+from vgc_core.backends.trackers import TRACKER_KINDS, load_tracker_config
 from vgc_core.plants import Plant
 
 __all__ = ["Settings", "is_loopback"]
@@ -36,6 +37,11 @@ class Settings:
     watchdog_ms: int = 50
     reply_timeout_ms: float = 20.0
     rod_speed_limit: float = 0.5
+    tracker: str = "board"
+    """Where backend 'serial' gets the tip (vgc_core.backends.trackers.TRACKER_KINDS):
+    the board's tracker, none (estimated), sim or ndi (on this PC)."""
+    tracker_config: str | None = None
+    """A JSON file of the tracker's options (sim, ndi), read when the robot starts."""
     recordings: Path = field(default_factory=lambda: Path("recordings"))
     """Folder every trial is recorded into."""
     token: str | None = None
@@ -72,6 +78,13 @@ class Settings:
             raise InvalidParameter(
                 "serial_port", self.serial_port, "a pyserial URL with --backend serial, only then"
             )
+        if self.tracker not in TRACKER_KINDS:
+            raise InvalidParameter("tracker", self.tracker, " or ".join(TRACKER_KINDS))
+        if self.backend != "serial" and (self.tracker != "board" or self.tracker_config):
+            raise InvalidParameter("tracker", self.tracker, "board (the default) with "
+                                   "--backend sim: the simulator's tip is its own")  # fmt: skip
+        # A bad file is refused at start-up, not by the robot process at its first trial.
+        load_tracker_config(self.tracker_config, self.tracker)
         if self.backend != "sim" and (self.plant is not None or self.dynamics is not None):
             raise InvalidParameter("plant", self.plant, "a simulated plant only with --backend sim")
         if not isinstance(self.max_body_bytes, int) or self.max_body_bytes < 1000:

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import argparse
 
+from .choices import TRACKERS
+
 
 def add_backend_options(p: argparse.ArgumentParser) -> None:
-    """--backend, --serial-port, --watchdog-ms, --reply-timeout-ms, --rod-speed-limit."""
+    """--backend, --serial-port, --watchdog-ms, --reply-timeout-ms, --rod-speed-limit,
+    --tracker, --tracker-config."""
     g = p.add_argument_group("robot")
     g.add_argument(
         "--backend",
@@ -38,4 +41,19 @@ def add_backend_options(p: argparse.ArgumentParser) -> None:
         default=0.5,
         metavar="M_PER_S",
         help="serial: a rod moving faster than this stops the trial (default 0.5 m/s)",
+    )
+    g.add_argument(
+        "--tracker",
+        choices=TRACKERS,
+        default="board",
+        help="serial: where the tip comes from: board (default; the board's tracker, "
+        "which it must announce), none (estimated from the encoders; no task-space "
+        "error), sim (simulated on this PC, for tests) or ndi (an NDI tracker on this "
+        "PC, needs scikit-surgerynditracker)",
+    )
+    g.add_argument(
+        "--tracker-config",
+        metavar="FILE",
+        help="serial: JSON options of --tracker sim (rate_hz, noise_m, seed) or ndi "
+        "(settings, tool, base_from_tracker, tip_offset_m, poll_s); README.md",
     )

@@ -28,6 +28,8 @@ DAMPING_PER = ("coordinate", "platform")
 SORT_KEYS = ("start_time", "name", "duration_s", "mean_S", "mean_S_osc", "path_kind",
              "controller", "status", "size_bytes")  # fmt: skip
 """vgc_core.recording.index.SORT_KEYS"""
+TRACKERS = ("board", "none", "sim", "ndi")
+"""vgc_core.backends.trackers.TRACKER_KINDS"""
 RIG_FAULTS = (
     "drop=P, corrupt=P, delay=MS, stall=T, vanish=T, tracker-dropout=T:DURATION, "
     "board-fault=T (P a probability, T seconds after the first motion command)"

@@ -26,6 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=0, help="with --tcp: the port (default: free)")
     p.add_argument("--tracker-hz", type=float, default=80.0, help="tip tracker rate (80)")
     p.add_argument("--tracker-noise", type=float, default=1e-4, help="tracker noise σ, m")
+    p.add_argument("--no-tracker", dest="tracker", action="store_false",
+                   help="a board without a tip tracker: no CAP_TRACKER in its HelloAck, "
+                        "never a valid tip (for a host's --tracker none, sim or ndi)")  # fmt: skip
     p.add_argument("--counts-per-m", type=int, default=1_000_000, help="encoder resolution")
     p.add_argument("--voltage-limit", type=float, default=24.0, metavar="V",
                    help="the board clamps every motor voltage to ±V and announces V in its "
@@ -82,7 +85,8 @@ def execute(args: argparse.Namespace) -> int:
     try:
         rig = VirtualRig(simulator, counts_per_m=args.counts_per_m, tracker_hz=args.tracker_hz,
                          tracker_noise_m=args.tracker_noise, voltage_limit_v=args.voltage_limit,
-                         faults=faults, command_log=args.log_commands)  # fmt: skip
+                         faults=faults, command_log=args.log_commands,
+                         tracker=args.tracker)  # fmt: skip
     except OSError as err:
         return fail(f"--log-commands {args.log_commands}: cannot write it: {err.strerror}")
     rig.warm_up()  # before the address: a host may send Hello the moment it reads it

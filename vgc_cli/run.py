@@ -146,6 +146,8 @@ def execute(args: argparse.Namespace) -> int:
             watchdog_ms=args.watchdog_ms,
             reply_timeout_ms=args.reply_timeout_ms,
             rod_speed_limit=args.rod_speed_limit,
+            tracker=args.tracker,
+            tracker_config=args.tracker_config,
             **simulated,
         )
     except InvalidParameter as err:
@@ -166,10 +168,13 @@ def execute(args: argparse.Namespace) -> int:
         return fail(f"{err} (use --recordings DIR to record elsewhere, or --no-record)")
     finally:
         progress.close()
+        shutdown = getattr(backend, "shutdown", None)  # the serial port, a host tracker
+        if shutdown is not None:
+            shutdown()
     if args.json:
         print_json(result.to_dict())
     else:
-        _print_summary(result)
+        _print_summary(result, getattr(backend, "tracker", None))
     if result.status == "rejected":
         sys.stderr.write(f"vgc: rejected: {result.reason}\n")
         return EXIT_REJECTED
@@ -179,7 +184,8 @@ def execute(args: argparse.Namespace) -> int:
 _FLAG_NAMES = {
     "rate_hz": "--rate", "duration_s": "--duration", "radius_m": "--radius", "kp": "--kp",
     "kd": "--kd", "k1": "--k1", "k2": "--k2", "ki": "--ki", "end": "--end", "start": "--start",
-    "vg_gains": "--vg-gains",
+    "vg_gains": "--vg-gains", "error_source": "--error-source",
+    "tracker_config": "--tracker-config",
 }  # fmt: skip
 
 
@@ -202,7 +208,17 @@ def _gains_line(controller: dict) -> str:
     return f"gains       {text}" if text else ""
 
 
-def _print_summary(result) -> None:
+TIP_NOTES = {
+    "board": "measured (the board's tracker)",
+    "estimated": "estimated from the encoders (--tracker none): errors are the model's",
+    "sim": "simulated on this PC (--tracker sim)",
+    "ndi": "measured (the NDI tracker on this PC)",
+}
+
+
+def _print_summary(result, tracker=None) -> None:
+    """``tracker``: the serial backend's TipTracker (None for the simulator), so that the
+    summary says whether the tip errors were measured or estimated."""
     if result.status == "rejected":
         return
     lines = [
@@ -215,6 +231,7 @@ def _print_summary(result) -> None:
         f"RMS error   {result.rms_error_m * 1000:.3f} mm" if result.rms_error_m is not None else "",
         f"max error   {result.max_error_m * 1000:.3f} mm" if result.max_error_m is not None else "",
         f"recording   {result.recording}" if result.recording else "",
+        f"tip         {TIP_NOTES[tracker.tip_source]}" if tracker and result.steps else "",
         _gains_line(result.controller),
     ]
     if result.lambda_norm is not None:

@@ -87,6 +87,7 @@ def execute(args: argparse.Namespace) -> int:
             token=_token(args), serial_port=args.serial_port, watchdog_ms=args.watchdog_ms,
             reply_timeout_ms=args.reply_timeout_ms, scene=args.scene,
             rod_speed_limit=args.rod_speed_limit, allowed_hosts=tuple(args.allowed_host),
+            tracker=args.tracker, tracker_config=args.tracker_config,
             body_timeout_s=args.body_timeout, heartbeat_timeout_s=args.heartbeat_timeout,
             **simulated,
         )  # fmt: skip

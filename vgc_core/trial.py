@@ -74,7 +74,12 @@ def wire_trial(
 ) -> TrialRun:
     """The loop for ``plan``, recorded into ``recordings`` (a folder; None: no
     recording) with ``labels`` in its metadata. Raises RecordingWriteError before
-    anything moves if the recording cannot be started."""
+    anything moves if the recording cannot be started, and InvalidParameter if the
+    backend cannot feed the controller (its ``check_controller``, when it has one: the
+    serial backend without a tip tracker refuses task-space error)."""
+    check_controller = getattr(backend, "check_controller", None)
+    if check_controller is not None:
+        check_controller(controller)
     loop = ControlLoop(backend, controller, plan, realtime=realtime)
     trial = TrialRun(backend, plan, controller, loop)
     if recordings is not None:

@@ -280,6 +280,9 @@ class _Robot:
             run.thread.join(30)
         if backend is not None:
             backend.zero_outputs()
+            shutdown = getattr(backend, "shutdown", None)  # the serial port, a host tracker
+            if shutdown is not None:
+                shutdown()
 
 
 class _Terminated(BaseException):
@@ -308,6 +311,7 @@ def robot_main(settings: Settings, commands: Connection, events: Connection,
         robot.backend = make_backend(
             settings.backend, settings.serial_port, watchdog_ms=settings.watchdog_ms,
             reply_timeout_ms=settings.reply_timeout_ms, rod_speed_limit=settings.rod_speed_limit,
+            tracker=settings.tracker, tracker_config=settings.tracker_config,
             plant=settings.plant, dynamics=settings.dynamics,
         )  # fmt: skip
         _warm_up(robot.backend)

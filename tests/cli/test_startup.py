@@ -48,6 +48,7 @@ def test_a_command_that_runs_does_load_the_core():
 
 def test_the_literal_choices_match_the_core():
     from vgc_core.backends.rig import FAULT_HELP
+    from vgc_core.backends.trackers import TRACKER_KINDS
     from vgc_core.controllers import ERROR_SOURCES
     from vgc_core.dynamics import DAMPING_PER
     from vgc_core.geometry import GEOMETRY_PRESETS
@@ -66,3 +67,4 @@ def test_the_literal_choices_match_the_core():
     assert tuple(DAMPING_PER) == choices.DAMPING_PER
     assert tuple(SORT_KEYS) == choices.SORT_KEYS
     assert choices.RIG_FAULTS == FAULT_HELP
+    assert tuple(TRACKER_KINDS) == choices.TRACKERS

@@ -4,7 +4,8 @@ protocol (docs/serial-protocol.md) over a pseudo-terminal or a loopback TCP sock
 Behind the protocol runs the simulated arm in real time: commands set the six motor
 voltages (held between commands), the plant integrates to the wall clock in 1 ms steps,
 encoders quantise rod lengths to ``counts_per_m``, and a tracker samples the tip at
-``tracker_hz`` with Gaussian noise and its own timestamps. The board's watchdog zeroes
+``tracker_hz`` with Gaussian noise and its own timestamps (``tracker=False``: a board
+without one, which announces no CAP_TRACKER and never sets ST_TRACKER_VALID). The board's watchdog zeroes
 the outputs and latches a fault when commands stop. Faults can be injected (``RigFaults``)
 so that the host's handling of each is tested without hardware. Every command the rig
 receives can be logged with its time (``command_log``), so that a test can check what
@@ -144,6 +145,7 @@ class VirtualRig:
         faults: RigFaults | None = None,
         seed: int = 0,
         command_log: str | os.PathLike[str] | None = None,
+        tracker: bool = True,
     ) -> None:
         if (isinstance(voltage_limit_v, bool) or not isinstance(voltage_limit_v, (int, float))
                 or not 0 < voltage_limit_v <= VOLTAGE_LIMIT_MAX_V):  # fmt: skip
@@ -154,6 +156,8 @@ class VirtualRig:
         self.counts_per_m = int(counts_per_m)
         self.tracker_hz = float(tracker_hz)
         self.tracker_noise_m = float(tracker_noise_m)
+        self.has_tracker = bool(tracker)
+        """False: a board without a tip tracker (for hosts with --tracker none|sim|ndi)."""
         self.voltage_limit_v = float(voltage_limit_v)
         self.faults = faults or RigFaults()
         self._rng = random.Random(seed)
@@ -351,6 +355,8 @@ class VirtualRig:
         return cast(sp.Ints6, tuple(int(v) for v in self._raw_counts() - self.board.home_counts))
 
     def _tracker_sample(self, now: float) -> tuple[np.ndarray, int, bool]:
+        if not self.has_tracker:
+            return self._tracker  # zeros, time 0, never valid
         if now >= self._tracker_next:
             self._tracker_next = now + 1.0 / self.tracker_hz
             tip = tip_position(self.geometry, self.sim.state[:4])
@@ -431,7 +437,7 @@ class VirtualRig:
                             f"protocol version {message.protocol_version} not supported")  # fmt: skip
                 return
             b.watchdog_ms = message.watchdog_ms
-            caps = sp.CAP_VOLTAGE | sp.CAP_TRACKER | sp.CAP_HOMING
+            caps = sp.CAP_VOLTAGE | sp.CAP_HOMING | (sp.CAP_TRACKER if self.has_tracker else 0)
             self._send(sp.HelloAck(
                 protocol_version=sp.PROTOCOL_VERSION, motors=6, capabilities=caps,
                 counts_per_m=self.counts_per_m,
@@ -489,7 +495,8 @@ class VirtualRig:
 
     def describe(self) -> str:
         log = f", commands logged to {self.command_log}" if self.command_log else ""
-        return (f"virtual rig at {self.address}: {self.counts_per_m:,} counts/m, tracker "
-                f"{self.tracker_hz:g} Hz (noise {self.tracker_noise_m * 1000:g} mm), voltage "
+        tracker = (f"tracker {self.tracker_hz:g} Hz (noise {self.tracker_noise_m * 1000:g} mm)"
+                   if self.has_tracker else "no tracker (no CAP_TRACKER)")  # fmt: skip
+        return (f"virtual rig at {self.address}: {self.counts_per_m:,} counts/m, {tracker}, voltage "
                 f"limit {self.voltage_limit_v:g} V, watchdog {self.board.watchdog_ms} ms, "
                 f"faults: {self.faults.describe()}{log}")  # fmt: skip

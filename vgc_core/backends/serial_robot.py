@@ -1,8 +1,10 @@
 """The real robot over a serial port: a motor-controller board speaking
 docs/serial-protocol.md, behind the same ``Backend`` interface as the simulator.
 
-Each control step: take the board's latest telemetry (encoder counts -> rod lengths,
-the tracker's tip), estimate the configuration, run the one compiled servo law
+Each control step: take the board's latest telemetry (encoder counts -> rod lengths)
+and the tip tracker's latest sample (``trackers.py``: the board's, one on the host, or
+none: the tip is then the model's at the estimated configuration), estimate the
+configuration, run the one compiled servo law
 (``estimation._measured_step``), send the six voltages, and read the board's answer,
 which is the next step's measurement. Steps are paced to the wall clock here, one at a
 time; the control loop hands over blocks of them.
@@ -21,8 +23,9 @@ import contextlib
 import math
 import threading
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Protocol, TypeVar, cast
+from typing import Any, Protocol, TypeVar, cast
 
 import numpy as np
 
@@ -34,6 +37,7 @@ from ..geometry import Geometry
 from ..kinematics import rod_lengths, rod_lengths_batch, tip_position, tip_position_batch
 from ..planning import TrialPlan
 from .base import SampleBlock
+from .trackers import BoardTracker, TipTracker, make_tracker
 
 __all__ = ["SerialRobot", "SerialLimits"]
 
@@ -49,6 +53,17 @@ class _Port(Protocol):
 
 
 NO_ANSWER_ADVICE = "is it connected and powered, and is this its port?"
+NO_BOARD_TRACKER = (
+    "the board did not announce a tip tracker (no CAP_TRACKER in its HelloAck), and "
+    "--tracker board takes the tip from it: use --tracker none (the tip estimated from "
+    "the encoders; encoder-error trials only) or --tracker ndi (a tracker on this PC)"
+)
+NO_TRACKER_FOR_TASK = (
+    "encoder with --tracker none: task-space error needs a tip tracker (use --tracker "
+    "board, sim or ndi for it)"
+)
+"""What the refusal of error_source task without a tracker expects instead (the
+InvalidParameter message reads "error_source = 'task' is not allowed: expected ...")."""
 NO_HELLO_ADVICE = (
     "is it connected, powered and started (a virtual rig prints its address only once "
     "it answers), and is this its port?"
@@ -68,7 +83,8 @@ class SerialLimits:
     seq_gaps: int = 10
     """Board frames missing (by sequence number) tolerated in one trial."""
     tracker_invalid_s: float = 0.25
-    """The tracker may report invalid samples for at most this long."""
+    """The tracker may report invalid samples for at most this long (a sample older
+    than this counts as invalid). Not checked with ``--tracker none``."""
     rod_travel_m: float = 0.06
     """How far a rod may move from its rest length, either way."""
     rod_speed_m_s: float = 0.5
@@ -93,7 +109,12 @@ class SerialRobot:
     name = "serial"
 
     def __init__(self, url: str, geometry: Geometry | None = None, *, baudrate: int = 1_000_000,
-                 limits: SerialLimits | None = None, watchdog_ms: int = 50) -> None:  # fmt: skip
+                 limits: SerialLimits | None = None, watchdog_ms: int = 50,
+                 tracker: str | TipTracker = "board",
+                 tracker_options: Mapping[str, Any] | None = None) -> None:  # fmt: skip
+        """``tracker``: where the tip comes from, a kind of ``trackers.TRACKER_KINDS``
+        (board: the board's tracker, which it must announce), with ``tracker_options``
+        (``trackers.load_tracker_config``), or a ``TipTracker``."""
         if not isinstance(url, str) or not url:
             raise InvalidParameter("serial_port", url, "a pyserial URL such as /dev/ttyUSB0")
         self.url = url
@@ -101,6 +122,18 @@ class SerialRobot:
         self.baudrate = baudrate
         self.limits = limits or SerialLimits()
         self.watchdog_ms = watchdog_ms
+        self.tracker = (
+            make_tracker(tracker, self.geometry, lambda: self.state[:4], tracker_options)
+            if isinstance(tracker, str)
+            else tracker
+        )
+        self.tip_times: list[float] = []
+        """Per control step of the current trial (index = step), the time of the
+        tip sample it used (host ``perf_counter`` s; NaN when it had no valid sample):
+        beside ``encoder_times``, what tells how old the tip was against the rods."""
+        self.encoder_times: list[float] = []
+        """Per control step of the current trial, the board's time (s, ``board_time_us``)
+        of the encoder sample it used."""
         self._port: _Port | None = None
         self._decoder = sp.FrameDecoder()
         self._seq_in = sp.SeqCounter()
@@ -142,6 +175,9 @@ class SerialRobot:
             self._shut = False
         self.close()
         self.warm_up()
+        # A tracker on the host may take seconds to start (an NDI tracker probes its
+        # ports): before the session opens, so the board's watchdog never waits for it.
+        self.tracker.start()
         self._owner = threading.get_ident()
         try:
             import serial  # pyserial, only here
@@ -169,6 +205,9 @@ class SerialRobot:
             self.close()
             raise BackendFault(f"the board announces a voltage limit of {hello.voltage_limit_v:g} "
                                "V; a board that can drive its motors announces one above 0 V")  # fmt: skip
+        if self.tracker.kind == "board" and not hello.capabilities & sp.CAP_TRACKER:
+            self.close()
+            raise BackendFault(NO_BOARD_TRACKER)
         self.hello = hello
         self._voltage_limit = min(self.limits.voltage_v, hello.voltage_limit_v)
         self._rod_zero = np.array(hello.rod_zero_m)
@@ -205,10 +244,23 @@ class SerialRobot:
         tip_position_batch(self.geometry, np.zeros((2, 4)))
 
     def close(self) -> None:
+        """Close the port (the tracker stays started: the next trial reopens the port)."""
         if self._port is not None:
             with contextlib.suppress(Exception):
                 self._port.close()
         self._port = None
+
+    def shutdown(self) -> None:
+        """Close the port and the tip tracker: the backend is done (the end of `vgc
+        run`, of the server's robot process)."""
+        self.close()
+        self.tracker.close()
+
+    def check_controller(self, controller: Controller) -> None:
+        """Refuse, before anything moves, a servo this backend cannot feed: task-space
+        error with no tip tracker (the error would be the model's own estimate)."""
+        if self.tracker.kind == "none" and controller.settings.error_source == "task":
+            raise InvalidParameter("error_source", "task", NO_TRACKER_FOR_TASK)
 
     @property
     def connected(self) -> bool:
@@ -250,15 +302,23 @@ class SerialRobot:
                 self.close()
                 raise BackendFault(f"the serial port {self.url} vanished: {err}") from None
             if data:
+                # Every frame of the chunk is looked at, also after the answer: a host that
+                # read late gets the answer and the Fault frame that followed it at once,
+                # and returning at the answer lost the Fault (the next step then saw only
+                # ST_FAULT, without the board's reason) and counted it as a sequence gap.
+                answer: _M | None = None
                 for seq, message in self._decoder.feed(data):
                     self._seq_in.update(seq)
                     if isinstance(message, sp.Fault):
                         code = _fault_name(message.code)
                         raise BackendFault(f"the board reported a fault ({code}): {message.text}")
-                    if isinstance(message, kind):
+                    if answer is None and isinstance(message, kind):
                         if reply_to is None or getattr(message, "ack_seq", reply_to) == reply_to:
-                            return message
-                        newest = message
+                            answer = message
+                        else:
+                            newest = message
+                if answer is not None:
+                    return answer
             self._check_link()
             if time.perf_counter() > deadline:
                 if newest is not None or not give_up:
@@ -307,17 +367,28 @@ class SerialRobot:
             raise BackendFault(f"rod {j + 1} is {travel[j] * 1000:.1f} mm from its rest length "
                                f"(travel limit {lim.rod_travel_m * 1000:.0f} mm)")  # fmt: skip
         self._rods = rods
+        if isinstance(self.tracker, BoardTracker):
+            self.tracker.update(t.tip_m, bool(t.status & sp.ST_TRACKER_VALID), time.perf_counter())
+        self._telemetry = t
+
+    def _take_tip(self) -> None:
+        """The tracker's latest sample as this step's tip; a monitored tracker invalid
+        (or its sample too old) for longer than the limit is a fault."""
+        sample = self.tracker.latest()
         now = time.perf_counter()
-        self._tip_valid = bool(t.status & sp.ST_TRACKER_VALID)
+        limit = self.limits.tracker_invalid_s
+        self._tip_valid = sample.valid and now - sample.t <= limit
+        self.tip_times.append(sample.t if self._tip_valid else math.nan)
         if self._tip_valid:
-            self._tip = np.array(t.tip_m, dtype=float)
+            self._tip = sample.tip
             self._tracker_bad_since = None
+        elif not self.tracker.monitored:  # no tracker: nothing to lose
+            return
         elif self._tracker_bad_since is None:
             self._tracker_bad_since = now
-        elif now - self._tracker_bad_since > lim.tracker_invalid_s:
+        elif now - self._tracker_bad_since > limit:
             raise BackendFault(f"the tip tracker has been invalid for more than "
-                               f"{lim.tracker_invalid_s * 1000:.0f} ms")  # fmt: skip
-        self._telemetry = t
+                               f"{limit * 1000:.0f} ms (--tracker {self.tracker.kind})")  # fmt: skip
 
     # -- Backend interface ---------------------------------------------------------------
     def prepare(self, plan: TrialPlan) -> np.ndarray:
@@ -329,6 +400,8 @@ class SerialRobot:
         self._gaps0 = self._seq_in.gaps_total
         self._silent_since = None
         self._used_time = None
+        self._tracker_bad_since = None
+        self.tip_times, self.encoder_times = [], []
         return self._approach(plan)
 
     def _approach(self, plan: TrialPlan) -> np.ndarray:
@@ -358,6 +431,11 @@ class SerialRobot:
     def run_block(self, controller: Controller, servo: ServoState, plan: TrialPlan,
                   out: SampleBlock) -> None:  # fmt: skip
         if out.first == 0:
+            try:  # wire_trial asked before anything moved; this is the backstop
+                self.check_controller(controller)
+            except InvalidParameter as err:
+                raise BackendFault(str(err)) from None
+            self.tip_times, self.encoder_times = [], []  # from here on, index = trial step
             self._wall0 = time.perf_counter()
         c = self._packed(controller)
         for i in range(len(out)):
@@ -406,6 +484,8 @@ class SerialRobot:
             if elapsed > 0:
                 sample_dt = min(max(elapsed, 0.2 * dt), 50 * dt)
         self._used_time = t_now
+        self.encoder_times.append(math.nan if t_now is None else t_now / 1e6)
+        self._take_tip()
         lam, kp, kd = _measured_step(
             c, sample_dt, self._rods, self._tip, self._tip_valid, psi, w.g,
             rods_des, tip_des, direction, servo.integral, servo.prev_error, servo.flags,
@@ -482,6 +562,8 @@ class SerialRobot:
                 "tracker_valid": bool(self._telemetry.status & sp.ST_TRACKER_VALID),
                 "outputs_on": bool(self._telemetry.status & sp.ST_OUTPUTS_ON),
             },
+            "tip_source": self.tracker.tip_source,
+            "tracker": self.tracker.describe(),
             "connected": self.connected,
             "limits": self.limits.__dict__,
             "link": {"frames_ok": self._decoder.frames_ok, "crc_errors": self._decoder.crc_errors,
