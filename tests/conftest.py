@@ -62,3 +62,24 @@ def compile_kernels() -> None:
     # What the server's worker processes run (server/jobs.py).
     velocity_sensitivity(Geometry(), np.zeros(4), "x")
     workspace_map(Geometry(), "x", 3)
+
+
+@pytest.fixture(scope="session")
+def dask_scheduler(compiled_kernels):
+    """The address of a Dask LocalCluster of two worker processes on loopback, shared by
+    the cluster tests (tests/core/test_cluster.py, tests/cli/test_cluster_cli.py): it
+    takes a second to start and each worker another to load the kernels. The batch
+    kernel is loaded here first, so that the two workers read a full compile cache
+    instead of both compiling it (30 s on a fresh machine)."""
+    import distributed
+
+    from vgc_core import CirclePath, Controller, Simulator, plan_trial
+    from vgc_core.backends.simulator import batch_scores
+    from vgc_core.defaults import paper_gains
+
+    sim = Simulator()
+    plan = plan_trial(sim.geometry, CirclePath(), 1000.0, 0.05)
+    batch_scores(sim, [Controller(paper_gains("circle", "vg"))], plan, 10)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None) as cluster:  # fmt: skip
+        yield cluster.scheduler_address

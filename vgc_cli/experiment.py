@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+from .cluster_options import add_scheduler_option
 from .output import fail, print_json
 from .plant_options import add_plant_options, plant_from_args
 
@@ -37,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--figure", help="also write the condition means with CIs as this PNG")
     run.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     add_plant_options(run)  # a run here: the simulated plant (a server has its own)
+    add_scheduler_option(run, "each trial as a task (its recording comes back here)")
     run.set_defaults(handler=execute_run)
     rep = esub.add_parser("report", help="the summary of an experiment")
     rep.add_argument("experiment", help="its id (on --server, or in ./recordings) or its file")
@@ -65,10 +67,19 @@ def execute_run(args: argparse.Namespace) -> int:
     except VgcError as err:
         return fail(str(err))
     if args.server:
+        if args.scheduler:
+            return fail("--scheduler runs a simulated experiment from here; a --server "
+                        "runs its experiments itself (give one or the other)")  # fmt: skip
         return _run_on_server(args, definition)
     try:
         plant, dynamics = plant_from_args(args)
-        state = _run_here(definition, Path(args.recordings), plant, dynamics)
+        if args.scheduler:
+            from .experiment_cluster import run_on_cluster
+
+            state = run_on_cluster(definition, Path(args.recordings), args.scheduler,
+                                   plant, dynamics)  # fmt: skip
+        else:
+            state = _run_here(definition, Path(args.recordings), plant, dynamics)
     except VgcError as err:
         return fail(str(err))
     return _print_report(args, state.to_public())

@@ -7,6 +7,7 @@ import argparse
 import sys
 import time
 
+from .cluster_options import add_scheduler_option
 from .output import fail
 
 
@@ -21,6 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="small grids, short trials, small budgets (a check, < 2 min)")  # fmt: skip
     p.add_argument("--out", default="docs", metavar="DIR", help="output folder (default docs)")
     p.add_argument("--seed", type=int, default=0, help="first tuning / noise seed (default 0)")
+    add_scheduler_option(p, "the study's batched trials (the tuning)")
     p.set_defaults(handler=execute)
 
 
@@ -31,12 +33,14 @@ def _say(text: str) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     from vgc_core import InvalidParameter, UnreachablePath
+    from vgc_core.cluster import ClusterError
     from vgc_study.report import reproduce
 
     t0 = time.perf_counter()
     try:
-        result = reproduce(args.out, quick=args.quick, seed=args.seed, progress=_say)
-    except (InvalidParameter, UnreachablePath) as err:
+        result = reproduce(args.out, quick=args.quick, seed=args.seed, progress=_say,
+                           scheduler=args.scheduler)  # fmt: skip
+    except (InvalidParameter, UnreachablePath, ClusterError) as err:
         return fail(str(err))
     _say(f"total {time.perf_counter() - t0:.1f} s")
     print(result.report)

@@ -7,6 +7,7 @@ import argparse
 import sys
 
 from .choices import PATH_KINDS
+from .cluster_options import add_scheduler_option
 from .output import fail, print_json
 from .plant_options import add_plant_options, plant_from_args
 
@@ -33,6 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="search seed (default 0)")
     p.add_argument("--json", action="store_true", help="print the results as one JSON line")
     add_plant_options(p)
+    add_scheduler_option(p, "each generation's batch of trials")
     p.set_defaults(handler=execute)
 
 
@@ -56,6 +58,7 @@ class _Progress:
 
 def execute(args: argparse.Namespace) -> int:
     from vgc_core import InvalidParameter, Simulator, UnreachablePath
+    from vgc_core.cluster import ClusterError, connect
     from vgc_core.tuning import tune
 
     controllers = ("pid", "vg") if args.controller == "both" else (args.controller,)
@@ -63,17 +66,19 @@ def execute(args: argparse.Namespace) -> int:
     try:
         plant, dynamics = plant_from_args(args)
         sim = Simulator(dynamics=dynamics, plant=plant)
-        for controller in controllers:
-            progress = _Progress(f"tuning {controller.upper()} on the {args.path}")
-            try:
-                results[controller] = tune(
-                    args.path, controller, args.budget, duration_s=args.duration,
-                    rate_hz=args.rate, max_rms_error_m=args.max_rms_error, seed=args.seed,
-                    span_decades=args.span, simulator=sim, progress=progress,
-                )  # fmt: skip
-            finally:
-                progress.close()
-    except (InvalidParameter, UnreachablePath) as err:
+        with connect(args.scheduler):  # one connection for both controllers
+            for controller in controllers:
+                progress = _Progress(f"tuning {controller.upper()} on the {args.path}")
+                try:
+                    results[controller] = tune(
+                        args.path, controller, args.budget, duration_s=args.duration,
+                        rate_hz=args.rate, max_rms_error_m=args.max_rms_error, seed=args.seed,
+                        span_decades=args.span, simulator=sim, progress=progress,
+                        scheduler=args.scheduler,
+                    )  # fmt: skip
+                finally:
+                    progress.close()
+    except (InvalidParameter, UnreachablePath, ClusterError) as err:
         return fail(str(err))
     if args.json:
         print_json({c: r.to_dict() for c, r in results.items()})

@@ -5,8 +5,9 @@ A fair comparison of two controllers needs each at its best for the task, found 
 same search with the same effort (otherwise the better-tuned one wins). The search is
 the cross-entropy method in log-gain space: each generation samples a population of
 gain sets from a Gaussian, scores them all in one batched simulation
-(``batch_scores``, one compiled run per core), and refits the Gaussian to the best
-quarter plus the best point so far, with smoothed updates, a spread never smaller than
+(``batch_scores``, one compiled run per core; ``run_batch`` spreads it over a Dask
+cluster when a scheduler is given, with the same scores), and refits the Gaussian to
+the best quarter plus the best point so far, with smoothed updates, a spread never smaller than
 the mean's last step, and a wider look after three generations without progress. On a
 3-D quadratic, 400 evaluations bring 99 of 100 seeds within S = 0.005 of the optimum
 (tests/core/test_tuning.py). It needs no gradients, copes with unstable gain sets (they score infinity),
@@ -25,7 +26,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .backends.simulator import Simulator, batch_scores
+from .backends.simulator import Simulator
+from .cluster import connect, run_batch
 from .controllers import Controller, PIDGains, ServoSettings, VGGains
 from .defaults import DEFAULT_DURATION_S, paper_gains
 from .errors import InvalidParameter
@@ -170,6 +172,7 @@ def tune(
     plant: Plant | None = None,
     servo: ServoSettings | None = None,
     progress: Progress | None = None,
+    scheduler: str | None = None,
 ) -> TuneResult:
     """The gains of ``controller`` ('pid' or 'vg') with the lowest mean S on ``path``.
 
@@ -178,6 +181,11 @@ def tune(
     per plant); give one or the other, not both. ``servo`` (default: the encoder
     servo of ``ServoSettings()``) is the same for every gain set tried, e.g.
     ``ServoSettings(error_source="task")`` to tune a task-space servo.
+
+    ``scheduler`` (a Dask scheduler's address, ``vgc_core.cluster``) runs each
+    generation's batch on that cluster; None runs it on this machine's cores, or on the
+    cluster of an enclosing ``cluster.connect`` block. The result is the same either
+    way: the search's draws are seeded and every gain set's score is its own run's.
     """
     if controller not in GAIN_NAMES:
         raise InvalidParameter("controller", controller, "pid or vg")
@@ -199,7 +207,7 @@ def tune(
 
     def objective(xs: np.ndarray) -> np.ndarray:
         controllers = [Controller(_gains(controller, 10.0**x), servo_settings) for x in xs]
-        scores = batch_scores(sim, controllers, plan, stride)
+        scores = run_batch(sim, controllers, plan, stride, scheduler=scheduler)
         for x, s in zip(xs, scores, strict=True):
             scored[x.tobytes()] = s
         ok = (scores[:, 3] == 1.0) & np.isfinite(scores[:, 0])
@@ -207,8 +215,9 @@ def tune(
             ok &= scores[:, 1] <= max_rms_error_m
         return np.where(ok, scores[:, 0], math.inf)
 
-    found = cem_minimize(objective, lower, upper, budget, start=start, population=population,
-                         seed=seed, progress=progress)  # fmt: skip
+    with connect(scheduler):  # one connection for the whole search, not one per batch
+        found = cem_minimize(objective, lower, upper, budget, start=start,
+                             population=population, seed=seed, progress=progress)  # fmt: skip
     best = scored.get(found.x.tobytes())
     first = scored.get(start.tobytes())
     feasible = math.isfinite(found.value)

@@ -49,7 +49,7 @@ from vgc_core import (
     plan_trial,
     sample_stride,
 )
-from vgc_core.backends.simulator import batch_scores
+from vgc_core.cluster import run_batch
 from vgc_core.defaults import DEFAULT_DURATION_S, paper_gains
 from vgc_core.paths import default_path
 from vgc_core.plants import Plant
@@ -243,7 +243,7 @@ def _paper_gains_qualify(sim: Simulator, servo: ServoSettings, plan) -> dict[str
     the RMS-error bound on this plant."""
     kind = plan.path.kind
     ctrls = [Controller(paper_gains(kind, c), servo) for c in ("pid", "vg")]
-    sc = batch_scores(sim, ctrls, plan, sample_stride(plan.dt))
+    sc = run_batch(sim, ctrls, plan, sample_stride(plan.dt))
     return {c: bool(s[3] == 1.0 and np.isfinite(s[0]) and s[1] <= MAX_RMS_ERROR_M)
             for c, s in zip(("pid", "vg"), sc, strict=True)}  # fmt: skip
 

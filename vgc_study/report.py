@@ -168,10 +168,22 @@ def render(result: ReportResult, quick: bool, seed: int, started: datetime) -> s
 
 
 def reproduce(out: Path | str = "docs", *, quick: bool = False, seed: int = 0,
-              progress: Progress | None = None) -> ReportResult:  # fmt: skip
+              progress: Progress | None = None,
+              scheduler: str | None = None) -> ReportResult:  # fmt: skip
     """Run every experiment of ``EXPERIMENTS`` in order and write ``out/reproduction.md``
-    and ``out/figures/*.png``."""
-    out = Path(out)
+    and ``out/figures/*.png``.
+
+    ``scheduler`` (a Dask scheduler's address) runs the study's batched simulations,
+    the tuning above all, on that cluster (``vgc_core.cluster``), with the same numbers;
+    single trials, maps and figures stay here."""
+    from vgc_core.cluster import connect
+
+    with connect(scheduler):  # the experiments' run_batch and tune calls find it
+        return _reproduce(Path(out), quick, seed, progress)
+
+
+def _reproduce(out: Path, quick: bool, seed: int, progress: Progress | None) -> ReportResult:
+    """``reproduce`` after the cluster (if any) is connected."""
     figures_dir = out / FIGURES_DIR
     figures_dir.mkdir(parents=True, exist_ok=True)
     started = datetime.now(UTC)

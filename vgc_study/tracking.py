@@ -40,7 +40,7 @@ from vgc_core import (
     fluctuation_index,
     plan_trial,
 )
-from vgc_core.backends.simulator import batch_scores
+from vgc_core.cluster import run_batch
 from vgc_core.defaults import DEFAULT_DURATION_S, paper_gains
 from vgc_core.fluctuation import SAMPLE_PERIOD_S, sample_stride
 from vgc_core.paths import default_path
@@ -428,8 +428,8 @@ def _measure_cross_path(
             ctrls = {c: best[src][c] for c in ("pid", "vg") if best[src][c] is not None}
             row: dict[str, float | None] = {"pid": None, "vg": None}
             if ctrls:
-                sc = batch_scores(sim, [_controller(c, b.gains) for c, b in ctrls.items()],
-                                  plan, sample_stride(plan.dt))  # fmt: skip
+                sc = run_batch(sim, [_controller(c, b.gains) for c, b in ctrls.items()],
+                               plan, sample_stride(plan.dt))  # fmt: skip
                 for (c, _), s in zip(ctrls.items(), sc, strict=True):
                     row[c] = float(s[0]) if s[3] == 1.0 and math.isfinite(s[0]) else None
                     row[c + "_rms"] = float(s[1])
