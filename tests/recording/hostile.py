@@ -2,8 +2,9 @@
 
 Every kind of damage a recordings folder can hold: links (dangling, out of the folder,
 to another recording, in a loop), things that are not files, empty and garbage files,
-cuts and bit flips at many offsets, crafted metadata and crafted ``columns.npz``
-attachments, and names the server cannot serve. The core tests and the server tests
+cuts and bit flips at many offsets, crafted metadata, crafted ``columns.npz`` and
+``plan.npz`` attachments (format 2: columns of ticks, ``vgc_core.recording.ticks``), and
+names the server cannot serve. The core tests and the server tests
 plant the same folder, so both check the same list.
 
 Each planted entry says what the listing must show for it: ``ok`` (a good recording),
@@ -24,6 +25,9 @@ from pathlib import Path
 import numpy as np
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
+
+from vgc_core.recording.format import COLUMN_DECIMALS
+from vgc_core.recording.ticks import decode_column, encode_column
 
 MAGIC = b"\x89MCAP0\r\n"
 DROP = object()
@@ -64,14 +68,36 @@ def npz(**arrays: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def seed_columns(seed: Path) -> dict[str, np.ndarray]:
-    """The seed's columns.npz as arrays (read with mcap directly, not with our reader)."""
+def deflated(**arrays: np.ndarray) -> bytes:
+    """An .npz as the format-2 writer makes them (members deflated)."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    return buf.getvalue()
+
+
+def seed_attachment(seed: Path, name: str) -> dict[str, np.ndarray]:
+    """The arrays of the seed's attachment ``name`` (read with mcap directly)."""
     with open(seed, "rb") as f:
         for a in make_reader(f).iter_attachments():
-            if a.name == "columns.npz":
+            if a.name == name:
                 with np.load(io.BytesIO(a.data)) as z:
                     return {k: z[k] for k in z.files}
-    raise AssertionError("the seed has no columns.npz")
+    raise AssertionError(f"the seed has no {name}")
+
+
+def seed_columns(seed: Path) -> dict[str, np.ndarray]:
+    """The seed's columns.npz decoded: t, x_desired, x_actual, lambda_norm, kp, kd."""
+    arrays = seed_attachment(seed, "columns.npz")
+    return {k: decode_column(arrays, k) for k in COLUMN_DECIMALS}
+
+
+def encoded(**cols: np.ndarray) -> dict[str, np.ndarray]:
+    """Columns as a format-2 columns.npz holds them (``ticks``), at the format's
+    resolutions (keys it does not know at 8 decimals)."""
+    out: dict[str, np.ndarray] = {}
+    for key, values in cols.items():
+        out.update(encode_column(key, values, COLUMN_DECIMALS.get(key, 8)))
+    return out
 
 
 def _override(values: dict[str, str], changes: dict | None) -> dict[str, str]:
@@ -84,12 +110,13 @@ def _override(values: dict[str, str], changes: dict | None) -> dict[str, str]:
     return out
 
 
-def rewrite(seed: Path, out: Path, *, trial=None, end=None, columns=None) -> None:
-    """Copy ``seed`` into a new, intact MCAP file with crafted metadata or columns.
+def rewrite(seed: Path, out: Path, *, trial=None, end=None, columns=None, plan=None) -> None:
+    """Copy ``seed`` into a new, intact MCAP file with crafted metadata or attachments.
 
     ``trial`` and ``end`` are overrides of the two metadata records ({key: value or
-    DROP}), or DROP to leave the record out; ``columns`` is the new columns.npz bytes,
-    or DROP to leave it out. Everything else (messages, other attachments) is copied.
+    DROP}), or DROP to leave the record out; ``columns`` and ``plan`` are the new
+    columns.npz and plan.npz bytes, or DROP to leave them out. Everything else
+    (messages, other attachments) is copied.
     """
     with open(seed, "rb") as f, open(out, "wb") as dst:
         reader = make_reader(f)
@@ -109,12 +136,11 @@ def rewrite(seed: Path, out: Path, *, trial=None, end=None, columns=None) -> Non
                 continue
             w.add_metadata(meta.name, _override(dict(meta.metadata), changes))
         for a in reader.iter_attachments():
-            data = a.data
-            if a.name == "columns.npz" and columns is not None:
-                if columns is DROP:
-                    continue
-                data = columns
-            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, data)
+            data = {"columns.npz": columns, "plan.npz": plan}.get(a.name)
+            if data is DROP:
+                continue
+            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type,
+                             a.data if data is None else data)  # fmt: skip
         for _schema, channel, m in reader.iter_messages(log_time_order=True):
             w.add_message(channels[channel.id], m.log_time, m.data, m.publish_time, m.sequence)
         w.finish()
@@ -123,10 +149,16 @@ def rewrite(seed: Path, out: Path, *, trial=None, end=None, columns=None) -> Non
 def _crafted(seed: Path) -> dict[str, dict]:
     """name -> rewrite() arguments and the expected listing status."""
     cols = seed_columns(seed)
+    raw = seed_attachment(seed, "columns.npz")
+    plan = seed_attachment(seed, "plan.npz")
     n = cols["t"].size
 
     def with_cols(**changes) -> bytes:
-        return npz(**_override(cols, changes))
+        return npz(**encoded(**_override(cols, changes)))
+
+    def with_raw(**changes) -> bytes:
+        """columns.npz with its stored arrays themselves changed."""
+        return npz(**_override(raw, changes))
 
     nan_x = cols["x_actual"].copy()
     nan_x[5] = np.nan
@@ -173,13 +205,26 @@ def _crafted(seed: Path) -> dict[str, dict]:
         "cols_short_t": {"columns": with_cols(t=cols["t"][:-1])},
         "cols_shape": {"columns": with_cols(x_actual=cols["x_actual"][:, :2])},
         "cols_2d_t": {"columns": with_cols(t=cols["t"].reshape(-1, 1))},
-        "cols_text": {"columns": with_cols(t=np.array(["t"] * n))},
-        "cols_object": {"columns": with_cols(kd=np.array([None] * n, dtype=object))},
+        "cols_text": {"columns": with_raw(t=np.array(["t"] * n))},
+        "cols_object": {"columns": with_raw(kd=np.array([None] * n, dtype=object))},
         "cols_empty": {
-            "columns": npz(**{k: np.zeros((0,) + v.shape[1:]) for k, v in cols.items()})
+            "columns": npz(**encoded(**{k: np.zeros((0,) + v.shape[1:]) for k, v in cols.items()}))
         },
-        "cols_fewer_than_steps": {"columns": npz(**{k: v[:-10] for k, v in cols.items()})},
+        "cols_fewer_than_steps": {"columns": with_cols(**{k: v[:-10] for k, v in cols.items()})},
         "cols_unsorted": {"columns": with_cols(t=cols["t"][::-1].copy())},
+        "cols_order_odd": {"columns": with_raw(**{"kp.order": np.array(9)})},
+        "cols_decimals_odd": {"columns": with_raw(**{"kd.decimals": np.array(-3)})},
+        "cols_rows_odd": {"columns": with_raw(**{"x_actual.rows": np.array([5, -10, 3])})},
+        "cols_head_odd": {"columns": with_raw(**{"t.head": np.zeros((7, 2), np.int64)})},
+        "cols_ticks_float": {"columns": with_raw(kp=raw["kp"].astype(float))},
+        # 20 MB of zeros that deflate to 20 kB: more steps than the file could hold
+        "cols_bomb": {"columns": deflated(**_override(raw, {"kd": np.zeros(2 * 10**7, np.int8)}))},
+        "plan_not_npz": {"plan": b"not a plan"},
+        "plan_missing_key": {"plan": npz(**_override(plan, {"direction": DROP}))},
+        "plan_shape": {
+            "plan": npz(**encoded(rods_desired=np.zeros((n, 5)), direction=np.zeros((n, 3))))
+        },  # fmt: skip
+        "plan_absent": {"plan": DROP},
     }
     ok = {  # NaN, infinity and absurd values are data: an aborted trial can record them
         "cols_nan": {"columns": with_cols(x_actual=nan_x)},
@@ -187,6 +232,10 @@ def _crafted(seed: Path) -> dict[str, dict]:
         "cols_huge": {"columns": with_cols(x_actual=cols["x_actual"] * 1e300)},
         "cols_extra_key": {"columns": with_cols(evil=np.arange(3.0))},
         "cols_absent": {"columns": DROP},
+        # a plan longer than any trial that deflates to nothing: only what is read is decoded
+        "plan_bomb": {
+            "plan": deflated(**_override(plan, {"direction": np.zeros((10**7, 3), np.int8)}))
+        },
         "end_no_osc": {"end": {"mean_S_osc": DROP}},  # written before S_osc existed
         "ctl_mathtext": {"trial": {"controller": "$\\frac{1}{$", "path_kind": "$x^$"}},
         "ctl_csv": {"trial": {"controller": 'a,b\n"c', "path_kind": "=cmd()"}},

@@ -22,22 +22,27 @@ from vgc_core.recording import (
     Recording,
     compare_recordings,
 )
+from vgc_core.recording.format import STATE_DECIMALS
 from vgc_core.recording.writer import CHUNK_BYTES
 
 ROOT = Path(__file__).resolve().parents[2]
 FOXGLOVE = ROOT / ".cache" / "npm" / "node_modules" / "@foxglove" / "schemas"
 
 
-def test_round_trip_state_equals_what_the_loop_produced(recorded):
+def test_round_trip_state_is_what_the_loop_produced_at_the_format_s_resolution(recorded):
+    """Format 2 keeps each field to its STATE_DECIMALS (tests/recording/test_compact.py
+    checks every field against the documented resolution); t, ki, S and S_osc exactly."""
     result, blocks = recorded
     rec = Recording.open(result.recording)
     assert rec.status == "completed" and not rec.incomplete and rec.problems == []
     state = rec.state()
     assert len(state) == result.steps == 3000
-    for name in ("t", "x_desired", "x_actual", "rods_desired", "rods_actual", "voltage",
-                 "config", "lambda_norm", "kp", "ki", "kd", "S", "S_osc"):  # fmt: skip
+    for name in ("t", "ki", "S", "S_osc"):
         np.testing.assert_array_equal(getattr(state, name), concat(blocks, name), err_msg=name)
-    np.testing.assert_array_equal(state.lambda_vec, concat(blocks, "lambda_vec"))
+    for name, decimals in STATE_DECIMALS.items():
+        half = 0.5 * 10.0**-decimals * (1 + 1e-6)
+        np.testing.assert_allclose(getattr(state, name), concat(blocks, name), rtol=0,
+                                   atol=half, err_msg=name)  # fmt: skip
 
 
 def test_metadata_and_attachments_describe_the_trial(recorded):

@@ -1,8 +1,8 @@
-"""Golden recordings: files written by this format version (1), kept in tests/data/golden
-with what they must read back as. Every later version of the reader must still read
-them the same (the mcap project keeps conformance files beside their expected JSON in
-the same spirit). To add one for a new format version, write it with that version and
-its expected JSON beside it; never regenerate an old one."""
+"""Golden recordings: files written by each format version (v1-*, v2-*), kept in
+tests/data/golden with what they must read back as. Every later version of the reader
+must still read them the same (the mcap project keeps conformance files beside their
+expected JSON in the same spirit). To add one for a new format version, write it with
+that version and its expected JSON beside it; never regenerate an old one."""
 
 from __future__ import annotations
 
@@ -44,6 +44,10 @@ def test_a_golden_recording_reads_back_as_recorded(path):
         assert float(st.t[-1]) == pytest.approx(expected["t_last"], rel=1e-12)
         assert float(st.x_actual.sum()) == pytest.approx(expected["x_actual_sum"], rel=1e-12)
         assert float(st.kp.sum()) == pytest.approx(expected["kp_sum"], rel=1e-12)
+        for key in ("rods_desired", "lambda_vec", "ki"):  # format 2: rebuilt from plan.npz, gains
+            if f"{key}_sum" in expected:
+                total = float(getattr(st, key).sum())
+                assert total == pytest.approx(expected[f"{key}_sum"], rel=1e-12), key
 
 
 def test_the_golden_folder_lists_cleanly():

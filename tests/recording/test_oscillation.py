@@ -1,61 +1,28 @@
 """S_osc in recordings: written beside S, read back, and recomputed for files written
-before it existed (format version 1 without S_osc and mean_S_osc)."""
+before it existed (format version 1 without S_osc and mean_S_osc, written by the
+format-1 writer of tests/recording/v1.py)."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import orjson
 import pytest
 from mcap.reader import make_reader
-from mcap.writer import CompressionType, Writer
 
 from tests.recording.conftest import concat
+from tests.recording.v1 import write_v1
 from vgc_core.fluctuation import FluctuationMeter, oscillation_index, sample_stride
 from vgc_core.recording import TOPIC_STATE, Recording, compare_recordings, trial_series
 from vgc_core.recording.legacy import osc_at_steps
-from vgc_core.recording.schemas import STATE_SCHEMA, STATE_SCHEMA_NAME
-
-
-def _without_osc(src: str, out: Path) -> Path:
-    """``src`` rewritten as vgc-lab wrote it before S_osc: no S_osc in the state schema
-    nor in any state message, no mean_S_osc in trial_end. Everything else is copied."""
-    old_schema = json.loads(json.dumps(STATE_SCHEMA))
-    del old_schema["properties"]["S_osc"]
-    with open(src, "rb") as f, open(out, "wb") as dst:
-        reader = make_reader(f)
-        summary = reader.get_summary()
-        w = Writer(dst, chunk_size=256 * 1024, compression=CompressionType.ZSTD,
-                   enable_data_crcs=True)  # fmt: skip
-        w.start(profile="", library="vgc-lab 0.1 (before S_osc)")
-        schemas = {}
-        for sid, s in summary.schemas.items():
-            data = json.dumps(old_schema).encode() if s.name == STATE_SCHEMA_NAME else s.data
-            schemas[sid] = w.register_schema(s.name, s.encoding, data)
-        channels = {cid: w.register_channel(c.topic, c.message_encoding, schemas[c.schema_id])
-                    for cid, c in summary.channels.items()}  # fmt: skip
-        for meta in reader.iter_metadata():
-            values = {k: v for k, v in meta.metadata.items() if k != "mean_S_osc"}
-            w.add_metadata(meta.name, values)
-        for a in reader.iter_attachments():
-            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
-        for _schema, channel, m in reader.iter_messages(log_time_order=True):
-            data = m.data
-            if channel.topic == TOPIC_STATE:
-                msg = orjson.loads(data)
-                msg.pop("S_osc", None)
-                data = orjson.dumps(msg)
-            w.add_message(channels[channel.id], m.log_time, data, m.publish_time, m.sequence)
-        w.finish()
-    return out
 
 
 @pytest.fixture(scope="module")
 def old_file(recorded, tmp_path_factory) -> Path:
-    result, _ = recorded
-    return _without_osc(result.recording, tmp_path_factory.mktemp("old") / "old.mcap")
+    result, blocks = recorded
+    out = tmp_path_factory.mktemp("old") / "old.mcap"
+    return write_v1(result.recording, blocks, out, with_osc=False)
 
 
 def _state_messages(path: str) -> list[dict]:

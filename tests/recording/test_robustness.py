@@ -201,7 +201,7 @@ class _FillingFile:
 
 def test_write_error_during_a_trial_stops_it_and_keeps_what_was_written(tmp_path):
     target = tmp_path / "filling.mcap"
-    stream = _FillingFile(target, limit=600_000)
+    stream = _FillingFile(target, limit=100_000)  # a 2 s trial needs about 200 kB
     # a short queue, so that the loop waits for the disk as an offline trial does
     sim, plan, controller, recorder = _recorder(tmp_path, stream=stream, queue_blocks=2)
     loop = ControlLoop(sim, controller, plan, block_s=0.05)
@@ -241,7 +241,7 @@ def test_time_range_reads_use_the_index(recorded):
     window = list(rec.messages(TOPIC_STATE, 1.5, 1.6))
     assert len(window) == 100
     assert window[0][0] == pytest.approx(1.5) and window[-1][0] < 1.6
-    assert [m["t"] for _, m in window] == pytest.approx([t for t, _ in window])
+    assert all("config" in m and "t" not in m for _, m in window)  # format 2: t is the log time
     part = rec.state(2.0, None)
     assert len(part) == 1000 and part.t[0] == pytest.approx(2.0)
     assert json.loads(rec.attachment("path.json"))["duration_s"] == 3.0

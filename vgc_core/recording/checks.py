@@ -1,7 +1,7 @@
 """What a recording says about itself, checked before anything uses it.
 
-A recording's metadata are strings and its ``columns.npz`` is an archive anyone could
-have written, so every number is parsed here once, with bounds, and the rest of the
+A recording's metadata are strings and its ``columns.npz`` and ``plan.npz`` are
+archives anyone could have written, so every number is parsed here once, with bounds, and the rest of the
 reader uses only the parsed values: a crafted file (a ``rate_hz`` of 'nan', a huge
 ``start_time_ns``, a ``mean_S`` of 'inf', columns of the wrong shape) is refused or
 flagged with a sentence instead of failing later in arithmetic or in JSON encoding.
@@ -10,6 +10,8 @@ The ``trial`` record is required: without a valid format, version, start time an
 rate nothing in the file can be placed in time, so such a file is NotARecording. The
 ``trial_end`` record and the columns are only summaries of the messages: when they are
 damaged the file is still read (from its messages) and the damage becomes a problem.
+A format-2 file's ``plan.npz`` holds what its messages leave out (the plan's rod
+lengths and direction); without it those are NaN and that is a problem too.
 """
 
 from __future__ import annotations
@@ -24,8 +26,12 @@ import numpy as np
 
 from ..errors import NotARecording
 from . import format as fmt
+from .ticks import decode_column
 
-__all__ = ["TrialFacts", "EndFacts", "parse_trial", "parse_end", "parse_columns", "STATUSES"]
+__all__ = [
+    "TrialFacts", "EndFacts", "parse_trial", "parse_end", "parse_columns", "parse_plan",
+    "plan_problem", "rows_limit", "STATUSES",
+]  # fmt: skip
 
 STATUSES = ("completed", "stopped", "aborted", "incomplete")
 """The statuses a trial_end record may give."""
@@ -35,6 +41,9 @@ SAMPLE_PERIOD_S = (1e-6, 3600.0)
 MAX_STEPS = 10**10
 _WHOLE = re.compile(r"^[0-9]{1,19}$")
 _COLUMN_WIDTH = {"t": 0, "x_desired": 3, "x_actual": 3, "lambda_norm": 0, "kp": 0, "kd": 0}
+_PLAN_WIDTH = {"rods_desired": 6, "direction": 3}
+_DEFLATE_RATIO = 1100
+"""More than deflate's largest ratio (about 1032:1): a member claiming more is a lie."""
 
 
 def _shown(value: object) -> str:
@@ -142,12 +151,92 @@ def parse_end(end: dict[str, str], name: str) -> tuple[EndFacts, list[str]]:
     return facts, problems
 
 
-def _read_member(archive: zipfile.ZipFile, key: str, size: int) -> np.ndarray:
+def _header(member, key: str) -> tuple[tuple[int, ...], bool, np.dtype]:
+    """Shape, Fortran order and dtype of the .npy ``member`` (its data not read)."""
+    version = np.lib.format.read_magic(member)
+    if version not in ((1, 0), (2, 0)):
+        raise ValueError(f"{key} is .npy version {version}")
+    if version == (1, 0):
+        return np.lib.format.read_array_header_1_0(member)
+    return np.lib.format.read_array_header_2_0(member)
+
+
+def _read_member(
+    archive: zipfile.ZipFile, key: str, size: int, rows: int | None = None, cut: bool = False
+) -> np.ndarray:
+    """Array ``key`` of an archive of ``size`` bytes, refusing sizes the archive cannot
+    hold (format 1 stores its arrays uncompressed; format 2 deflates them) before
+    anything is allocated for it. Format 2's arrays deflate well, so what a member
+    claims is also held to ``rows`` rows: more is an error, or with ``cut`` only the
+    first ``rows`` are read."""
     info = archive.getinfo(f"{key}.npy")
-    if info.file_size > size:  # the writer stores the arrays uncompressed
+    most = size if info.compress_type == zipfile.ZIP_STORED else _DEFLATE_RATIO * size
+    if info.file_size > most:
         raise ValueError(f"{key} claims {info.file_size} bytes in a {size}-byte archive")
     with archive.open(info) as member:
+        shape, fortran, dtype = _header(member, key)
+        if dtype.hasobject or math.prod(shape) * dtype.itemsize > info.file_size:
+            raise ValueError(f"{key} claims more than it holds")
+        if rows is not None and shape and shape[0] > rows:
+            if not cut or fortran:
+                raise ValueError(f"{key} claims {shape[0]} rows, more than the file holds")
+            kept = (rows, *shape[1:])
+            data = member.read(math.prod(kept) * dtype.itemsize)
+            if len(data) != math.prod(kept) * dtype.itemsize:
+                raise ValueError(f"{key} ends before its first {rows} rows")
+            return np.frombuffer(data, dtype=dtype).reshape(kept).copy()
+    with archive.open(info) as member:
         return np.lib.format.read_array(member, allow_pickle=False)
+
+
+def _read_arrays(
+    data: bytes, keys: list[str], rows: int | None = None, cut: bool = False
+) -> dict[str, np.ndarray]:
+    """Arrays ``keys`` of the .npz ``data``; KeyError naming the first missing one."""
+    with zipfile.ZipFile(io.BytesIO(data)) as archive:
+        names = set(archive.namelist())
+        missing = [k for k in keys if f"{k}.npy" not in names]
+        if missing:
+            raise KeyError(", ".join(missing))
+        return {k: _read_member(archive, k, len(data), rows, cut) for k in keys}
+
+
+def _ticks_keys(columns) -> list[str]:
+    parts = ("", ".head", ".order", ".decimals", ".rows", ".exact")
+    return [f"{c}{part}" for c in columns for part in parts]
+
+
+def _decoded(
+    data: bytes, columns, rows: int | None, cut: bool = False
+) -> tuple[dict[str, np.ndarray] | None, str]:
+    """Format-2 columns ``columns`` of the .npz ``data`` (``ticks``), or None and why
+    not; at most ``rows`` rows (see ``_read_member``)."""
+    try:
+        arrays = _read_arrays(data, _ticks_keys(columns), rows, cut)
+    except KeyError as err:
+        return None, f"lacks the column(s) {err.args[0]}"
+    except Exception as err:  # noqa: BLE001 - any damage to the archive means the same
+        return None, f"is not a readable .npz archive ({type(err).__name__})"
+    try:
+        if cut:  # a prefix: the exact values of rows beyond it go too
+            arrays = _prefix(arrays, columns, rows)
+        return {k: decode_column(arrays, k) for k in columns}, ""
+    except ValueError as err:
+        return None, str(err)
+
+
+def _prefix(arrays: dict[str, np.ndarray], columns, rows: int | None) -> dict[str, np.ndarray]:
+    """``arrays`` without exact values for rows at or after ``rows``."""
+    if rows is None:
+        return arrays
+    out = dict(arrays)
+    for key in columns:
+        steps = arrays[f"{key}.rows"]
+        if steps.ndim != 1 or steps.dtype.kind != "i":
+            continue  # decode_column says what is wrong
+        keep = int(np.count_nonzero(np.cumsum(steps.astype(np.int64)) < rows))
+        out[f"{key}.rows"], out[f"{key}.exact"] = steps[:keep], arrays[f"{key}.exact"][:keep]
+    return out
 
 
 def _column_problem(cols: dict[str, np.ndarray], steps: int | None) -> str | None:
@@ -167,12 +256,23 @@ def _column_problem(cols: dict[str, np.ndarray], steps: int | None) -> str | Non
     return None
 
 
-def parse_columns(data: bytes, steps: int | None) -> tuple[dict[str, np.ndarray] | None, str]:
-    """The columns of a ``columns.npz`` attachment, or None and what is wrong with it.
+def parse_columns(
+    data: bytes, steps: int | None, version: int = fmt.FORMAT_VERSION, rows: int | None = None
+) -> tuple[dict[str, np.ndarray] | None, str]:
+    """The columns of a ``columns.npz`` attachment of a file of format ``version``, or
+    None and what is wrong with it. ``rows`` bounds what format 2's compressed arrays
+    may claim: a file holds a 16-byte message index entry per step, so a file of N bytes
+    holds at most N / 16 steps (``rows_limit``).
 
     Values other than t may be NaN or infinite: a trial aborted for a non-finite state
     records it. Readers of the numbers (comparisons, the API) allow for that.
     """
+    if version >= 2:
+        cols, why = _decoded(data, list(fmt.COLUMNS), rows)
+        if cols is None:
+            return None, why
+        bad = _column_problem(cols, steps)
+        return (None, bad) if bad else (cols, "")
     try:
         with zipfile.ZipFile(io.BytesIO(data)) as archive:
             names = set(archive.namelist())
@@ -186,3 +286,44 @@ def parse_columns(data: bytes, steps: int | None) -> tuple[dict[str, np.ndarray]
     if problem is not None:
         return None, problem
     return {k: np.asarray(v, dtype=float) for k, v in cols.items()}, ""
+
+
+def rows_limit(size_bytes: int) -> int:
+    """Most control steps a recording of ``size_bytes`` can hold (see parse_columns)."""
+    return size_bytes // 16 + 16
+
+
+def plan_problem(data: bytes) -> str:
+    """What is wrong with a ``plan.npz`` attachment that its headers show ("" if
+    nothing): the arrays are not decoded (the listing calls this for every file)."""
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as archive:
+            names = set(archive.namelist())
+            missing = [k for k in _ticks_keys(_PLAN_WIDTH) if f"{k}.npy" not in names]
+            if missing:
+                return f"lacks the column(s) {', '.join(missing)}"
+            for key in _PLAN_WIDTH:
+                info = archive.getinfo(f"{key}.npy")
+                if info.file_size > _DEFLATE_RATIO * len(data):
+                    return f"claims {info.file_size} bytes for {key} in {len(data)}"
+                with archive.open(info) as member:
+                    shape, _fortran, dtype = _header(member, key)
+                if dtype.kind != "i" or len(shape) != 2 or shape[1] != _PLAN_WIDTH[key]:
+                    return f"has {key} of type {dtype} and shape {shape}, not ticks"
+    except Exception as err:  # noqa: BLE001 - any damage to the archive means the same
+        return f"is not a readable .npz archive ({type(err).__name__})"
+    return ""
+
+
+def parse_plan(data: bytes, rows: int | None = None) -> tuple[dict[str, np.ndarray] | None, str]:
+    """rods_desired (N x 6) and direction (N x 3) of a ``plan.npz`` attachment, or None
+    and what is wrong with it; only its first ``rows`` rows (a plan is longer than a
+    trial stopped early: the rest is not needed)."""
+    cols, problem = _decoded(data, list(_PLAN_WIDTH), rows, cut=True)
+    if cols is None:
+        return None, problem
+    n = cols["rods_desired"].shape[0]
+    for key, width in _PLAN_WIDTH.items():
+        if cols[key].shape != (n, width):
+            return None, f"has {key} of shape {cols[key].shape}, not ({n}, {width})"
+    return cols, ""

@@ -1,4 +1,9 @@
-"""What recordings written before S_osc existed lack, recomputed from their samples.
+"""Reading older recordings: format 1's messages, and what early format-1 files lack.
+
+Format 1 (vgc-lab before the compact format 2) wrote every /control/state field at
+full float64 precision, ``t``, ``ki``, ``rods_desired`` and the vector ``lambda``
+included: ``v1_state_columns`` reads such messages. Format 2 readers keep this path so
+that every old recording still opens and compares (tests/data/golden holds some).
 
 Files of format version 1 written before the oscillation index was added hold ``S``
 in their /control/state messages but no ``S_osc`` (and no ``mean_S_osc`` in
@@ -13,11 +18,34 @@ there), nor may a step hold the value of a sample more than one sampling period 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..fluctuation import oscillation_index
 
-__all__ = ["lacks_osc", "osc_at_steps"]
+__all__ = ["lacks_osc", "osc_at_steps", "v1_state_columns"]
+
+_V1_VECTORS = {
+    "x_desired": 3, "x_actual": 3, "rods_desired": 6, "rods_actual": 6, "voltage": 6,
+    "config": 4, "lambda": 3,
+}  # fmt: skip
+_V1_SCALARS = ("t", "lambda_norm", "kp", "ki", "kd", "S", "S_osc")
+
+
+def v1_state_columns(rows: list[dict]) -> dict[str, np.ndarray]:
+    """The columns of a SampleBlock from decoded format-1 /control/state messages
+    (KeyError, TypeError or ValueError for messages that are not control steps)."""
+    n = len(rows)
+    cols: dict[str, np.ndarray] = {}
+    for key, width in _V1_VECTORS.items():
+        cols[key] = np.array([r[key] for r in rows], dtype=float).reshape(n, width)
+    for key in _V1_SCALARS:
+        cols[key] = np.array([r.get(key, math.nan) for r in rows], dtype=float).reshape(n)
+    if n and not (np.isfinite(cols["t"]).all() and (np.diff(cols["t"]) >= 0).all()):
+        raise ValueError("times are not finite and increasing")
+    cols["lambda_vec"] = cols.pop("lambda")
+    return cols
 
 
 def lacks_osc(rows: list[dict]) -> bool:

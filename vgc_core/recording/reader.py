@@ -20,6 +20,7 @@ sentence that names the file, never its folder.
 from __future__ import annotations
 
 import io
+import json
 import math
 import os
 import stat
@@ -53,7 +54,16 @@ from ..backends.base import SampleBlock
 from ..errors import NotARecording, UnknownRecording
 from ..fluctuation import WINDOW, sample_stride
 from . import format as fmt
-from .checks import EndFacts, TrialFacts, parse_columns, parse_end, parse_trial
+from .checks import (
+    EndFacts,
+    TrialFacts,
+    parse_columns,
+    parse_end,
+    parse_plan,
+    parse_trial,
+    plan_problem,
+    rows_limit,
+)
 from .integrity import (
     CRC_CHECK_MAX_BYTES,
     MAGIC,
@@ -63,19 +73,18 @@ from .integrity import (
     summary_problem,
 )
 from .integrity import Footer as DataFooter
-from .legacy import lacks_osc, osc_at_steps
+from .legacy import lacks_osc, osc_at_steps, v1_state_columns
 from .names import display_name, open_recording_file, resolve_recording
 
 __all__ = ["Recording", "RecordingSummary", "list_recordings", "recover"]
 
-_STATE_VECTORS = {
-    "x_desired": 3, "x_actual": 3, "rods_desired": 6, "rods_actual": 6, "voltage": 6,
-    "config": 4, "lambda": 3,
-}  # fmt: skip
-_STATE_SCALARS = ("t", "lambda_norm", "kp", "ki", "kd", "S", "S_osc")
+_STATE_VECTORS = {"x_desired": 3, "x_actual": 3, "rods_actual": 6, "voltage": 6, "config": 4}
+"""The vectors of a format-2 /control/state message (and their widths)."""
+_STATE_SCALARS = ("lambda_norm", "kp", "kd", "S", "S_osc")
 _TEXT_LIMIT = 200
 """Longest metadata text a summary repeats (a crafted file may hold megabytes)."""
 _COLUMNS_DAMAGED = "its columns.npz attachment"
+_PLAN_DAMAGED = "its plan.npz attachment"
 
 
 @dataclass(frozen=True)
@@ -268,6 +277,10 @@ class Recording:
         self._reader: SeekingReader | None = None
         self._columns_bad = False
         """The columns.npz attachment was found damaged: read the messages instead."""
+        self._plan: dict[str, np.ndarray] | None = None
+        """A format-2 file's plan.npz, decoded as far as state() has needed it."""
+        self._plan_rows = 0
+        """Rows of the plan asked for so far (-1: it is missing or damaged)."""
 
     def close(self) -> None:
         """Close the file handle kept for indexed reads (also done on garbage collection)."""
@@ -395,11 +408,21 @@ class Recording:
         if bad is not None:
             return [bad]
         ends = [dict(m.metadata) for m in metas if m.name == "trial_end"]
+        trials = [dict(m.metadata) for m in metas if m.name == "trial"]
+        version = parse_trial(trials[-1] if trials else {}, self.name).version
+        problems = []
+        if version >= 2:
+            plan = self.attachment(fmt.PLAN_ATTACHMENT)
+            problem = "is missing" if plan is None else plan_problem(plan)
+            if problem:
+                problems.append(f"{_PLAN_DAMAGED} {problem}")
         data = self.attachment(fmt.COLUMNS_ATTACHMENT) if ends else None
-        if data is None:
-            return []
-        _, problem = parse_columns(data, parse_end(ends[-1], self.name)[0].steps)
-        return [f"{_COLUMNS_DAMAGED} {problem}"] if problem else []
+        if data is not None:
+            steps = parse_end(ends[-1], self.name)[0].steps
+            _, problem = parse_columns(data, steps, version, rows_limit(self.size_bytes))
+            if problem:
+                problems.append(f"{_COLUMNS_DAMAGED} {problem}")
+        return problems
 
     def _take_metadata(self, metas: list[Metadata]) -> None:
         for m in metas:
@@ -593,7 +616,8 @@ class Recording:
             data = self.attachment(fmt.COLUMNS_ATTACHMENT)
         if data is not None:
             steps = self._end_facts.steps if self._end_facts else None
-            cols, problem = parse_columns(data, steps)
+            cols, problem = parse_columns(data, steps, self._trial.version,
+                                          rows_limit(self.size_bytes))  # fmt: skip
             if cols is not None:
                 return cols
             self._note(f"{_COLUMNS_DAMAGED} {problem}")
@@ -602,27 +626,78 @@ class Recording:
         return {k: getattr(state, attr) for k, attr in fmt.COLUMNS.items()}
 
     def state(self, start_s: float | None = None, end_s: float | None = None) -> SampleBlock:
-        """/control/state between start_s and end_s as numpy arrays: the same
-        SampleBlock the control loop produced (S and S_osc are NaN where undefined).
-        A file written before S_osc existed has it recomputed from its samples."""
-        rows = [msg for _t, msg in self.messages(fmt.TOPIC_STATE, start_s, end_s)]
-        cols = self._columns_of(rows)
-        n = len(rows)
-        first = int(round(cols["t"][0] * self.rate_hz)) if n else 0
+        """/control/state between start_s and end_s as numpy arrays: the SampleBlock
+        the control loop produced, at the resolution the file keeps (S and S_osc are
+        NaN where undefined). Format 2 leaves t, ki, rods_desired and Lambda out of the
+        messages: they come from the log time, the trial's gains and plan.npz. A
+        format-1 file written before S_osc existed has it recomputed from its samples."""
+        pairs = list(self.messages(fmt.TOPIC_STATE, start_s, end_s))
+        rows = [msg for _t, msg in pairs]
+        v1 = self._trial.version < 2
+        cols = self._columns_of(rows) if v1 else self._v2_columns(pairs)
+        first = int(round(cols["t"][0] * self.rate_hz)) if rows else 0
         block = SampleBlock(first=first, **cols)
-        if lacks_osc(rows):
+        if v1 and lacks_osc(rows):
             with np.errstate(all="ignore"):  # a crafted file's non-finite values: NaN
                 block.S_osc[:] = self._recomputed_osc(block, start_s)
         return block
 
     def _columns_of(self, rows: list[dict]) -> dict[str, np.ndarray]:
+        """A format-1 file's messages as SampleBlock columns."""
         try:
-            return _state_columns(rows)
+            return v1_state_columns(rows)
         except (KeyError, TypeError, ValueError) as err:
-            raise NotARecording(
-                f"{self.name} has /control/state messages that are not control steps "
-                f"({type(err).__name__})"
-            ) from None
+            raise self._not_steps(err) from None
+
+    def _not_steps(self, err: Exception) -> NotARecording:
+        return NotARecording(
+            f"{self.name} has /control/state messages that are not control steps "
+            f"({type(err).__name__})"
+        )
+
+    def _v2_columns(self, pairs: list[tuple[float, dict]]) -> dict[str, np.ndarray]:
+        """A format-2 file's (t, message) pairs as SampleBlock columns, with what the
+        messages leave out: ki from the gains, rods_desired and Lambda = |Lambda| times
+        the direction from the plan at each row's step (NaN without a plan)."""
+        try:
+            cols = _state_columns(pairs)
+        except (KeyError, TypeError, ValueError) as err:
+            raise self._not_steps(err) from None
+        n = len(pairs)
+        rods, direction = np.full((n, 6), math.nan), np.full((n, 3), math.nan)
+        steps = np.rint(cols["t"] * self.rate_hz).astype(np.int64)
+        plan = self._plan_columns(int(steps.max()) + 1) if n else None
+        if plan is not None:
+            known = (steps >= 0) & (steps < plan["rods_desired"].shape[0])
+            rods[known] = plan["rods_desired"][steps[known]]
+            direction[known] = plan["direction"][steps[known]]
+        cols["rods_desired"] = rods
+        with np.errstate(all="ignore"):  # a non-finite |Lambda| of an aborted trial: NaN
+            cols["lambda_vec"] = cols["lambda_norm"][:, None] * direction
+        cols["ki"] = np.full(n, self._ki())
+        return cols
+
+    def _ki(self) -> float:
+        """The trial's integral gain (format 2 does not repeat it per step), NaN if the
+        gains record does not give a number."""
+        try:
+            ki = json.loads(self.metadata.get("gains", "{}")).get("ki")
+        except (ValueError, AttributeError):
+            return math.nan
+        return float(ki) if isinstance(ki, (int, float)) and not isinstance(ki, bool) else math.nan
+
+    def _plan_columns(self, rows: int) -> dict[str, np.ndarray] | None:
+        """The first ``rows`` rows of plan.npz at least (decoded again only when a later
+        read needs more: a crafted plan may claim any length); None, and a problem,
+        when it is missing or damaged."""
+        if self._plan_rows < 0 or rows <= self._plan_rows:
+            return self._plan
+        data = self.attachment(fmt.PLAN_ATTACHMENT)
+        self._plan, problem = (None, "is missing") if data is None else parse_plan(data, rows)
+        self._plan_rows = rows if self._plan is not None else -1
+        if self._plan is None:
+            self._note(f"{_PLAN_DAMAGED} {problem} (rods_desired and Lambda are NaN)")
+        return self._plan
 
     def _recomputed_osc(self, block: SampleBlock, start_s: float | None) -> np.ndarray:
         """S_osc of ``block`` from its errors and, for a range that starts late, those
@@ -641,17 +716,17 @@ class Recording:
         return osc_at_steps(steps, err, stride, WINDOW)[-len(block) :]
 
 
-def _state_columns(rows: list[dict]) -> dict[str, np.ndarray]:
-    """The columns of a SampleBlock from decoded /control/state messages."""
-    n = len(rows)
-    cols: dict[str, np.ndarray] = {}
+def _state_columns(pairs: list[tuple[float, dict]]) -> dict[str, np.ndarray]:
+    """The columns in format-2 /control/state messages, t from their log times."""
+    n = len(pairs)
+    rows = [msg for _t, msg in pairs]
+    cols: dict[str, np.ndarray] = {"t": np.array([t for t, _msg in pairs], dtype=float)}
     for key, width in _STATE_VECTORS.items():
         cols[key] = np.array([r[key] for r in rows], dtype=float).reshape(n, width)
     for key in _STATE_SCALARS:
         cols[key] = np.array([r.get(key, math.nan) for r in rows], dtype=float).reshape(n)
-    if n and not (np.isfinite(cols["t"]).all() and (np.diff(cols["t"]) >= 0).all()):
-        raise ValueError("times are not finite and increasing")
-    cols["lambda_vec"] = cols.pop("lambda")
+    if n and (np.diff(cols["t"]) < 0).any():
+        raise ValueError("times are not increasing")
     return cols
 
 
@@ -725,6 +800,17 @@ def _scan_source(path: Path) -> _Scan:
         return _scan(f.fileno(), st.st_size)
 
 
+def _trial_time(scan: _Scan, message: Message) -> float:
+    """Trial time of ``message``: its log time since the trial's start (format 1
+    messages also say it as ``t``; format 2's do not)."""
+    trial = next((m.metadata for m in scan.metadata if m.name == "trial"), {})
+    start = trial.get("start_time_ns", "")
+    if start.isascii() and start.isdigit() and len(start) <= 19:
+        return (message.log_time - int(start)) / 1e9
+    t = (_decode(message.data) or {}).get("t", 0.0)
+    return float(t) if isinstance(t, (int, float)) else 0.0
+
+
 def recover(source: Path | str, target: Path | str | None = None) -> Path:
     """Rewrite everything readable in ``source`` into a new, fully indexed file.
 
@@ -765,7 +851,7 @@ def recover(source: Path | str, target: Path | str | None = None) -> Path:
         if not any(m.name == "trial_end" for m in scan.metadata):
             state = [m for m in scan.messages if scan.channels.get(m.channel_id) and
                      scan.channels[m.channel_id].topic == fmt.TOPIC_STATE]  # fmt: skip
-            last_t = (_decode(state[-1].data) or {}).get("t", 0.0) if state else 0.0
+            last_t = _trial_time(scan, state[-1]) if state else 0.0
             w.add_metadata("trial_end", {
                 "status": "incomplete",
                 "reason": "recovered from an interrupted recording: " + "; ".join(

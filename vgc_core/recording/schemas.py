@@ -1,4 +1,4 @@
-"""JSON Schemas of every channel in a vgc-lab recording (format version 1).
+"""JSON Schemas of every channel in a vgc-lab recording (format version 2).
 
 All schemas are fully inlined (no ``$ref``), and every property has an explicit
 ``type`` with no nullable types: Foxglove and Lichtblick choose their panels by the
@@ -41,39 +41,35 @@ def _vec(n: int, description: str) -> dict[str, Any]:
 
 STATE_SCHEMA: dict[str, Any] = {
     "title": STATE_SCHEMA_NAME,
-    "description": "One control step of a vgc-lab trial (SI units).",
+    "description": (
+        "One control step of a vgc-lab trial (SI units; format 2: the time is the log "
+        "time, ki is the trial's, rods_desired and Lambda are the plan's: see "
+        "docs/recording-format.md)."
+    ),
     "type": "object",
     "properties": {
-        "t": _num("time since trial start, s"),
-        "x_desired": _vec(3, "desired tip position, m"),
-        "x_actual": _vec(3, "measured tip position, m"),
-        "rods_desired": _vec(6, "desired rod lengths, m"),
-        "rods_actual": _vec(6, "measured rod lengths, m"),
-        "voltage": _vec(6, "motor voltages sent, V"),
-        "config": _vec(4, "configuration [alpha1, beta1, alpha2, beta2], rad"),
-        "lambda": _vec(3, "velocity sensitivity Lambda (Eq. 8)"),
-        "lambda_norm": _num("|Lambda|"),
-        "kp": _num("proportional gain used, V/m"),
-        "ki": _num("integral gain used, V/(m s)"),
-        "kd": _num("derivative gain used, V s/m"),
-        "S": _num("fluctuation index at this step, m^2; absent until defined"),
+        "x_desired": _vec(3, "desired tip position, m (1e-8 m; exact at the S samples)"),
+        "x_actual": _vec(3, "measured tip position, m (1e-8 m; exact at the S samples)"),
+        "rods_actual": _vec(6, "measured rod lengths, m (1e-8 m)"),
+        "voltage": _vec(6, "motor voltages sent, V (1e-5 V)"),
+        "config": _vec(4, "configuration [alpha1, beta1, alpha2, beta2], rad (1e-6 rad)"),
+        "lambda_norm": _num("|Lambda|, the velocity sensitivity (Eq. 8) (1e-5)"),
+        "kp": _num("proportional gain used, V/m (1e-3 V/m; a PID's exact)"),
+        "kd": _num("derivative gain used, V s/m (1e-6 V s/m; a PID's exact)"),
+        "S": _num("fluctuation index at this step, m^2 (exact); absent until defined"),
         "S_osc": _num(
             "oscillation index at this step (S of the residuals after each window's "
-            "least-squares line), m^2; absent until defined and in files written before it"
+            "least-squares line), m^2 (exact); absent until defined"
         ),
     },
     "required": [
-        "t",
         "x_desired",
         "x_actual",
-        "rods_desired",
         "rods_actual",
         "voltage",
         "config",
-        "lambda",
         "lambda_norm",
         "kp",
-        "ki",
         "kd",
     ],  # fmt: skip
 }

@@ -2,13 +2,15 @@
 
 ``TrialRecorder`` is a loop subscriber. The loop hands it each block of samples; the
 recorder puts the block on a bounded queue and returns at once. A writer thread
-encodes the messages and writes them with the ``mcap`` package: zstd chunks of about
-256 KiB, and a flush at least every half second, so a crash loses well under a second.
+encodes the messages (format 2: every number at its resolution, ``format``) and writes
+them with ``mcapwriter``: zstd chunks of about 256 KiB compressed by zstd's optimal
+parser, and a flush at least every half second, so a crash loses well under a second.
 
 Before anything moves, ``open()`` checks the folder and the free space, creates the
 file exclusively, and writes and flushes the header, schemas, channels, the ``trial``
-metadata record and the path and geometry attachments. A write error during the trial
-calls ``on_fault`` (the loop's abort), and the file keeps everything written before it.
+metadata record and the path, geometry and plan attachments. A write error during the
+trial calls ``on_fault`` (the loop's abort), and the file keeps everything written
+before it.
 """
 
 from __future__ import annotations
@@ -28,14 +30,14 @@ from pathlib import Path
 from typing import BinaryIO
 
 import numpy as np
-from mcap.writer import CompressionType, Writer
 
 from ..backends.base import Backend, SampleBlock
 from ..controllers import Controller
 from ..errors import RecordingWriteError
-from ..fluctuation import SAMPLE_PERIOD_S, WINDOW
+from ..fluctuation import SAMPLE_PERIOD_S, WINDOW, sample_stride
 from ..planning import TrialPlan
 from . import format as fmt
+from .mcapwriter import ChunkedWriter
 from .names import create_recording_file
 from .schemas import (
     LOG_SCHEMA,
@@ -45,13 +47,15 @@ from .schemas import (
     STATE_SCHEMA,
     STATE_SCHEMA_NAME,
 )
+from .ticks import encode_column
 
 __all__ = ["TrialRecorder", "CHUNK_BYTES", "FLUSH_EVERY_S", "BYTES_PER_STEP_ESTIMATE"]
 
 CHUNK_BYTES = 256 * 1024
 FLUSH_EVERY_S = 0.5
-BYTES_PER_STEP_ESTIMATE = 600
-"""Upper estimate of file bytes per control step (the free-space check uses it)."""
+BYTES_PER_STEP_ESTIMATE = 250
+"""Upper estimate of file bytes per control step (the free-space check uses it; format 2
+measures about 100 at 1 kHz with the arm view, docs/performance.md)."""
 SPARE_BYTES = 16 * 1024 * 1024
 
 _END = object()
@@ -93,12 +97,18 @@ class TrialRecorder:
         self._stream = stream
         self._queue: queue.Queue = queue.Queue(maxsize=queue_blocks)
         self._thread: threading.Thread | None = None
-        self._writer: Writer | None = None
+        self._writer: ChunkedWriter | None = None
         self._file: BinaryIO | None = None
         self._t0_ns = 0
         self._channels: dict[str, int] = {}
         self._arm_stride = max(1, int(round(plan.rate_hz / fmt.ARM_RATE_HZ)))
+        self._sample_stride = sample_stride(plan.dt, SAMPLE_PERIOD_S)
+        """The fluctuation index's sampling: x is written exact at these steps."""
+        self._exact_gains = controller.kind == "pid"
+        """A PID's kp and kd are its constant gains: written exactly (they cost nothing)."""
         self._next_path_t = 0.0
+        self._drawn_path = fmt.drawn_path(plan.x_desired)
+        """What /viz/path draws, computed once (the path does not change)."""
         self._last_flush = 0.0
         self._columns: dict[str, list] = {k: [] for k in fmt.COLUMNS}
 
@@ -116,8 +126,7 @@ class TrialRecorder:
             self._t0_ns = time.time_ns()
             # Data CRCs cover every byte of the data section: readers can tell a damaged
             # file from an intact one without decompressing it (integrity.py).
-            w = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD,
-                       enable_data_crcs=True)  # fmt: skip
+            w = ChunkedWriter(self._file, chunk_size=CHUNK_BYTES)
             w.start(profile="", library=f"vgc-lab {_version()}")
             for topic, name, schema in (
                 (fmt.TOPIC_STATE, STATE_SCHEMA_NAME, STATE_SCHEMA),
@@ -134,6 +143,8 @@ class TrialRecorder:
                              json.dumps(self._path_attachment()).encode())  # fmt: skip
             w.add_attachment(self._t0_ns, self._t0_ns, "geometry.json", "application/json",
                              json.dumps(self.backend.geometry.to_dict()).encode())  # fmt: skip
+            w.add_attachment(self._t0_ns, self._t0_ns, fmt.PLAN_ATTACHMENT, "application/x-npz",
+                             self._plan_npz())  # fmt: skip
             self._writer = w
             self._log(0.0, fmt.LOG_INFO, f"trial started: {self._headline()}")
             w.flush()
@@ -197,7 +208,7 @@ class TrialRecorder:
                     f"writing the recording failed: {getattr(err, 'strerror', None) or err}"
                 )
 
-    def _mcap(self) -> Writer:
+    def _mcap(self) -> ChunkedWriter:
         w = self._writer
         assert w is not None  # open() sets it before anything is written
         return w
@@ -209,10 +220,9 @@ class TrialRecorder:
         for key, attr in fmt.COLUMNS.items():
             self._columns[key].append(getattr(block, attr))
         w = self._mcap()
-        state = self._channels[fmt.TOPIC_STATE]
-        for i, payload in enumerate(fmt.state_payloads(block)):
-            ns = self._ns(float(block.t[i]))
-            w.add_message(state, ns, payload, ns, sequence=block.first + i)
+        payloads = fmt.state_payloads(block, self._sample_stride, self._exact_gains)
+        times = [self._ns(t) for t in block.t.tolist()]
+        w.add_messages(self._channels[fmt.TOPIC_STATE], times, payloads, block.first)
         first = block.first
         for i in range(len(block)):
             step = first + i
@@ -224,7 +234,7 @@ class TrialRecorder:
             if t >= self._next_path_t:
                 ns = self._ns(t)
                 w.add_message(self._channels[fmt.TOPIC_PATH], ns,
-                              fmt.path_scene(self.plan.x_desired, ns), ns)  # fmt: skip
+                              fmt.path_scene(self._drawn_path, ns, drawn=True), ns)  # fmt: skip
                 self._next_path_t += fmt.PATH_REPEAT_S
 
     def _log(self, t: float, level: int, text: str) -> None:
@@ -245,10 +255,26 @@ class TrialRecorder:
         self._close_file()
 
     def _columns_npz(self) -> bytes:
-        buf = io.BytesIO()
-        arrays = {k: np.concatenate(v) if v else np.zeros(0) for k, v in self._columns.items()}
-        np.savez(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub matches **arrays against allow_pickle: bool
-        return buf.getvalue()
+        """columns.npz (format 2): the columns as the messages carry them, as ticks."""
+        cols = {k: np.concatenate(v) if v else np.zeros((0, 3) if k.startswith("x_") else 0)
+                for k, v in self._columns.items()}  # fmt: skip
+        n = cols["t"].size
+        sampled = np.arange(n) % self._sample_stride == 0
+        arrays: dict[str, np.ndarray] = {}
+        for key, values in cols.items():
+            exact = sampled if key.startswith("x_") else None
+            if self._exact_gains and key in ("kp", "kd"):
+                exact = np.ones(n, dtype=bool)
+            arrays.update(encode_column(key, values, fmt.COLUMN_DECIMALS[key], exact))
+        return _npz(arrays)
+
+    def _plan_npz(self) -> bytes:
+        """plan.npz: what the messages leave out of the plan, for every planned step."""
+        arrays: dict[str, np.ndarray] = {}
+        for key, values in (("rods_desired", self.plan.rods_desired),
+                            ("direction", self.plan.direction)):  # fmt: skip
+            arrays.update(encode_column(key, values, fmt.PLAN_DECIMALS[key]))
+        return _npz(arrays)
 
     def _close_file(self) -> None:
         if self._file is not None and self._stream is None:
@@ -324,6 +350,12 @@ class TrialRecorder:
             "sample_period_s": repr(SAMPLE_PERIOD_S),
             "window": str(WINDOW),
         }
+
+
+def _npz(arrays: dict[str, np.ndarray]) -> bytes:
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub matches **arrays against allow_pickle: bool
+    return buf.getvalue()
 
 
 def _end_metadata(result) -> dict[str, str]:
