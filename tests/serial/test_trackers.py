@@ -124,6 +124,29 @@ def test_a_simulated_tracker_adds_noise_of_its_size_at_its_rate(bare_rig, tmp_pa
     d = x[new] - tip_position_batch(Geometry(), config[new - 1])
     assert np.all(np.abs(d.mean(axis=0)) < 0.3 * noise)
     assert np.all((0.75 * noise < d.std(axis=0)) & (d.std(axis=0) < 1.25 * noise)), d.std(axis=0)
+    # The tracker's own sample times, recorded beside the encoders': one per step each;
+    # the tip's change where the tip does, at the tracker's rate; the encoders' every step.
+    times = _sample_times(result["recording"])
+    tip_t, enc_t = times["tip_time_s"], times["encoder_time_s"]
+    assert tip_t.size == enc_t.size == result["steps"] == len(x)
+    assert np.all(np.isfinite(tip_t)) and np.all(np.diff(tip_t) >= 0)
+    changed = np.flatnonzero(np.diff(tip_t) > 0) + 1
+    assert 0.7 * 2 * rate < len(changed) < 1.5 * 2 * rate
+    assert np.median(np.diff(tip_t[changed])) == pytest.approx(1 / rate, rel=0.3)
+    assert np.median(np.diff(enc_t)) == pytest.approx(1e-3, rel=0.3)  # the board's clock
+
+
+def _sample_times(recording: str) -> dict[str, np.ndarray]:
+    """The recording's sample_times.npz attachment, read with the plain mcap reader."""
+    import io
+
+    from mcap.reader import make_reader
+
+    with open(recording, "rb") as f:
+        found = [a for a in make_reader(f).iter_attachments() if a.name == "sample_times.npz"]
+    assert len(found) == 1
+    with np.load(io.BytesIO(found[0].data)) as npz:
+        return {k: npz[k] for k in npz.files}
 
 
 def test_the_server_threads_the_tracker_to_the_robot_process(bare_rig, tmp_path):

@@ -390,6 +390,12 @@ class SerialRobot:
             raise BackendFault(f"the tip tracker has been invalid for more than "
                                f"{limit * 1000:.0f} ms (--tracker {self.tracker.kind})")  # fmt: skip
 
+    def sample_times(self) -> dict[str, np.ndarray]:
+        """When each control step's samples were taken (``tip_times``,
+        ``encoder_times``), for the recording's sample_times.npz."""
+        return {"tip_time_s": np.array(self.tip_times, dtype=float),
+                "encoder_time_s": np.array(self.encoder_times, dtype=float)}  # fmt: skip
+
     # -- Backend interface ---------------------------------------------------------------
     def prepare(self, plan: TrialPlan) -> np.ndarray:
         """Connect (if needed), then move the arm from where it is to the plan's start

@@ -49,6 +49,7 @@ __all__ = [
     "STATE_DECIMALS",
     "VIEW_DECIMALS",
     "PLAN_ATTACHMENT",
+    "SAMPLE_TIMES_ATTACHMENT",
     "PLAN_DECIMALS",
     "COLUMN_DECIMALS",
     "PATH_TOLERANCE_M",
@@ -76,6 +77,14 @@ COLUMNS = {
     "t": "t", "x_desired": "x_desired", "x_actual": "x_actual",
     "lambda_norm": "lambda_norm", "kp": "kp", "kd": "kd",
 }  # fmt: skip
+SAMPLE_TIMES_ATTACHMENT = "sample_times.npz"
+"""Attachment written at the end of a trial on a backend that timestamps its samples
+(the serial robot): per control step, ``tip_time_s`` (host ``perf_counter`` seconds of
+the tip sample the step used, from the board's or the host's tracker; NaN where none
+was valid, and throughout with ``--tracker none``) and ``encoder_time_s`` (the board's
+clock, ``board_time_us`` / 1e6, of the encoder sample). Two clocks: within each, the
+differences tell how old a tip was against the rods and at what rate each source
+sampled. float64, compressed .npz; readers that do not know it ignore it."""
 PLAN_ATTACHMENT = "plan.npz"
 """Attachment written before the first step (format 2): the plan's rod lengths and
 unit moving direction at every planned step, as ticks (``ticks.encode_column``). The

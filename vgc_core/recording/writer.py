@@ -251,8 +251,23 @@ class TrialRecorder:
             self._writer.add_metadata("trial_end", _end_metadata(result))
             self._writer.add_attachment(self._t0_ns, self._ns(end_t), fmt.COLUMNS_ATTACHMENT,
                                         "application/x-npz", self._columns_npz())  # fmt: skip
+            times = self._sample_times(result.steps)
+            if times is not None:
+                self._writer.add_attachment(self._t0_ns, self._ns(end_t),
+                                            fmt.SAMPLE_TIMES_ATTACHMENT, "application/x-npz",
+                                            times)  # fmt: skip
             self._writer.finish()
         self._close_file()
+
+    def _sample_times(self, steps: int) -> bytes | None:
+        """sample_times.npz from a backend that timestamps its samples (its
+        ``sample_times()``: arrays per control step), cut to the trial's steps; None
+        for one that does not (the simulator)."""
+        source = getattr(self.backend, "sample_times", None)
+        if source is None:
+            return None
+        arrays = {k: np.asarray(v, dtype=float)[:steps] for k, v in source().items()}
+        return _npz(arrays)
 
     def _columns_npz(self) -> bytes:
         """columns.npz (format 2): the columns as the messages carry them, as ticks."""
