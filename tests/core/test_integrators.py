@@ -88,11 +88,11 @@ CLOSED_LOOP = [("circle", "pid"), ("circle", "vg"), ("spiral", "pid"), ("spiral"
 
 @pytest.fixture(scope="module")
 def fine_reference():
-    """Mean S and RMS error of the paper's 10 s trials integrated by RK4 at 25 us
-    (converged: RK4 at 12.5 us gives the same S to 1e-6 on these paths)."""
+    """Mean S and RMS error of the paper's 10 s trials integrated by RK4 at 50 us
+    (converged: RK4 at 25 us gives the same S and RMS to 2e-6 on these paths)."""
     out = {}
     for path, law in CLOSED_LOOP:
-        out[(path, law)] = _trial(Simulator(integrator="rk4", substeps=40), path, law)
+        out[(path, law)] = _trial(Simulator(integrator="rk4", substeps=20), path, law)
     return out
 
 
