@@ -90,12 +90,12 @@ def bench_recorded_trial() -> tuple[float, float]:
 
 
 def bench_fresh_compile() -> float:
-    """Wall time of a first 10-step `vgc run` with an empty kernel cache (what a fresh
+    """Wall time of a first 50-step circle `vgc run` with an empty kernel cache (what a fresh
     machine pays before its first trial)."""
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "NUMBA_CACHE_DIR": tmp}
         vgc = [sys.executable, "-m", "vgc_cli", "run", "--path", "circle", "--duration",
-               "0.01", "--no-record", "--json"]  # fmt: skip
+               "0.05", "--no-record", "--json"]  # fmt: skip
         t0 = time.perf_counter()
         subprocess.run(vgc, check=True, capture_output=True, cwd=ROOT, env=env)
         return time.perf_counter() - t0
@@ -160,7 +160,7 @@ def main() -> None:
           f"(target 0.67 s recorded: ratio {recorded / 0.67:.2f})")  # fmt: skip
     if args.fresh:
         fresh = bench_fresh_compile()
-        print(f"first 10-step `vgc run` with nothing compiled: {fresh:.1f} s "
+        print(f"first 50-step `vgc run` with nothing compiled: {fresh:.1f} s "
               f"(target 20 s: ratio {fresh / 20:.2f})")  # fmt: skip
 
 
