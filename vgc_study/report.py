@@ -86,11 +86,18 @@ def _machine() -> str:
 def _our_choices() -> list[str]:
     """The choices the paper does not make, named as ours, with their values read from
     the code (so the list cannot drift from what ran)."""
-    from vgc_core import ArmDynamics, DirectDrive, Geometry
+    from vgc_core import ArmDynamics, DirectDrive, Geometry, Simulator
     from vgc_core.fluctuation import SAMPLE_PERIOD_S, WINDOW
 
     plant, arm, geometry = DirectDrive(), ArmDynamics(), Geometry()
+    sim = Simulator()
     return [
+        f"Integration: the simulator's `{sim.integrator}` step, {sim.substeps} per 1 ms "
+        "control period, for the paper's direct drive (within 0.03 % of RK4 at 25 us on "
+        "the circle and spiral; ROS2, the default before issue 16, overstated PID's mean S "
+        "by 65-160 %: docs/model.md). The two-mass drive of experiment 4 steps with ROS2 "
+        "at 1 ms, which understates its tracking error about twofold (docs/model.md): its "
+        "verdicts are qualitative.",
         f"S is sampled every {SAMPLE_PERIOD_S * 1000:g} ms with a window of m = {WINDOW} "
         "samples (the paper gives m, not the sampling period), and the control rate is "
         "1 kHz: both ours.",

@@ -93,7 +93,10 @@ def test_the_report_opens_with_its_verdict_and_what_it_found(quick):
     kp = result.sections["tracking"]["data"]["kp_ratio"]
     if max(kp.values()) > 1.25:
         assert main["verdict"] != "reproduced" and "stiffness" in main["reason"]
-    assert "10 ms" in head.split("## Choices that are ours")[1] and "ours" in head
+    choices = head.split("## Choices that are ours")[1]
+    assert "10 ms" in choices and "ours" in head
+    # the report says which integrator ran (issue 16: it changed the study's numbers)
+    assert "the simulator's `exponential` step" in choices and "ROS2" in choices
 
 
 def test_the_registry_takes_one_more_line(monkeypatch, tmp_path):
