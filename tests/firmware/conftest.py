@@ -9,13 +9,14 @@ against the library's own sizeof, so a layout that drifts fails loudly.
 from __future__ import annotations
 
 import ctypes
-import select
 import subprocess
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
+
+from tests.processes import end_process, first_line
 
 ROOT = Path(__file__).resolve().parents[2]
 FIRMWARE = ROOT / "firmware"
@@ -123,18 +124,6 @@ def lib(firmware_built: None) -> ctypes.CDLL:
     return library
 
 
-def first_line(proc: subprocess.Popen, timeout_s: float) -> str:
-    """The board's first stdout line (its pty's path), waited for with a deadline."""
-    assert proc.stdout is not None
-    ready, _, _ = select.select([proc.stdout], [], [], timeout_s)
-    if not ready:
-        raise RuntimeError(f"vgc-board printed no path in {timeout_s:g} s")
-    line = proc.stdout.readline().strip()
-    if not line:
-        raise RuntimeError("vgc-board exited without printing its path")
-    return line
-
-
 @contextmanager
 def board_process(*args: str) -> Iterator[tuple[str, subprocess.Popen]]:
     """``vgc-board ARGS`` running: (its pty path, the process). Terminated and waited for
@@ -142,15 +131,6 @@ def board_process(*args: str) -> Iterator[tuple[str, subprocess.Popen]]:
     proc = subprocess.Popen([str(BOARD), *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
-        yield first_line(proc, 10.0), proc
+        yield first_line(proc, 10.0, "vgc-board printed no path"), proc
     finally:
-        if proc.poll() is None:
-            proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(10)
-        for stream in (proc.stdout, proc.stderr):
-            if stream is not None:
-                stream.close()
+        end_process(proc)

@@ -5,12 +5,13 @@ fixture that fills the compile cache before any process with a start-up deadline
 from __future__ import annotations
 
 import json
-import select
 import subprocess
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+
+from tests.processes import end_process, first_line
 
 # Timing limits for the tests: this 2-core machine runs the suite, the rig and the host
 # at once, so the defaults (50 ms watchdog, 20 ms silence) are relaxed where a test is
@@ -23,35 +24,14 @@ RIG_START_S = 300.0
 empty (80 s seen on this machine under load), and loads in about a second otherwise."""
 
 
-def _first_line(proc: subprocess.Popen, timeout_s: float) -> str:
-    """The rig's first stdout line (its address), waited for with a deadline."""
-    ready, _, _ = select.select([proc.stdout], [], [], timeout_s)
-    if not ready:
-        proc.kill()
-        raise RuntimeError(f"vgc rig printed no address in {timeout_s:g} s: "
-                           f"{proc.stderr.read()}")  # fmt: skip
-    address = proc.stdout.readline().strip()
-    if not address:
-        raise RuntimeError(f"vgc rig printed no address: {proc.stderr.read()}")
-    return address
-
-
 @contextmanager
 def rig_process(*args: str) -> Iterator[tuple[str, subprocess.Popen]]:
     proc = subprocess.Popen([sys.executable, "-m", "vgc_cli", "rig", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
-        yield _first_line(proc, RIG_START_S), proc
+        yield first_line(proc, RIG_START_S, "vgc rig printed no address"), proc
     finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(10)
-        for stream in (proc.stdout, proc.stderr):
-            if stream is not None:
-                stream.close()
+        end_process(proc)
 
 
 def read_command_log(path: Path) -> list[dict]:
